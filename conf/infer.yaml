@@ -1,0 +1,9 @@
+# Primary config of vitacman-infer.
+defaults:
+  - paths: default
+  - hydra: default
+  - _self_
+  - experiment: null
+
+task_name: infer
+seed: 0

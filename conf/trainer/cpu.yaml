@@ -1,0 +1,6 @@
+# Laptop / CI: one CPU process.
+defaults:
+  - default
+
+accelerator: cpu
+devices: 1

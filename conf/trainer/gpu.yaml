@@ -1,0 +1,7 @@
+# One GPU workstation.
+defaults:
+  - default
+
+accelerator: gpu
+devices: 1
+precision: 32-true

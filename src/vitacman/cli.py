@@ -1,0 +1,62 @@
+"""Console entry points. Thin: compose the config, call the library, report.
+
+Each entry point is a `@hydra.main` over its own primary config in `conf/` (`assets.yaml`,
+`build.yaml`, ...), so every option is a command-line override and `-m` runs sweeps.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import hydra
+from omegaconf import DictConfig
+
+from vitacman.config import CONF_DIR
+
+_MAIN = {"config_path": str(CONF_DIR), "version_base": "1.3"}
+
+
+def _not_yet(entry_point: str, what: str) -> None:
+    """Exit cleanly (status 2, no traceback) for an entry point whose stage is not built yet."""
+    print(
+        f"{entry_point}: {what} is not implemented yet in this version of vitacman; "
+        "the configuration composed fine, nothing was run.",
+        file=sys.stderr,
+    )
+    sys.exit(2)
+
+
+@hydra.main(config_name="assets", **_MAIN)
+def assets(cfg: DictConfig) -> None:
+    """Generate procedural articulated objects / index PartNet-Mobility folders."""
+    _not_yet("vitacman-assets", "asset generation (procedural objects, PartNet-Mobility index)")
+
+
+@hydra.main(config_name="build", **_MAIN)
+def build(cfg: DictConfig) -> None:
+    """Render objects in SAPIEN into a sharded dataset."""
+    _not_yet("vitacman-build", "dataset building (SAPIEN rendering, ground-truth flow, COCO)")
+
+
+@hydra.main(config_name="train", **_MAIN)
+def train(cfg: DictConfig) -> None:
+    """Train the flow net, its ablation, FlowBot3D or the detector."""
+    _not_yet("vitacman-train", "training (PointNet++ flow net, detector)")
+
+
+@hydra.main(config_name="eval", **_MAIN)
+def evaluate(cfg: DictConfig) -> None:
+    """Evaluate direction estimators, the detector or tactile rollouts."""
+    _not_yet("vitacman-eval", "evaluation (direction table, detection mAP, rollouts)")
+
+
+@hydra.main(config_name="infer", **_MAIN)
+def infer(cfg: DictConfig) -> None:
+    """Run the vision pipeline on a real RGB-D capture."""
+    _not_yet("vitacman-infer", "real RGB-D inference")
+
+
+@hydra.main(config_name="demo", **_MAIN)
+def demo(cfg: DictConfig) -> None:
+    """Run the whole pipeline on the built-in default and write a report."""
+    _not_yet("vitacman-demo", "the end-to-end demo")

@@ -1,0 +1,48 @@
+"""Local rigid-transform samples from a displacement flow (the official scheme).
+
+For every point of the movable part (or a random subset), the Kabsch fit of (p, p + q) over
+its k nearest neighbours gives one transform sample T_i = (R_i, t_i).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from vitacman.geometry import kabsch_flow, knn_indices
+
+
+class TransformSamples(NamedTuple):
+    """R (M, 3, 3), t (M, 3), valid (M,), centres (M,) indices of the neighbourhood centres."""
+
+    R: np.ndarray
+    t: np.ndarray
+    valid: np.ndarray
+    centres: np.ndarray
+
+
+def local_transform_samples(
+    points: np.ndarray,
+    flow: np.ndarray,
+    k: int = 16,
+    max_samples: int | None = None,
+    rng: np.random.Generator | None = None,
+) -> TransformSamples:
+    """One local Kabsch fit per point of the part: points (N, 3), flow (N, 3) in one frame.
+
+    k is capped at N; max_samples (None = all points) draws that many centres without
+    replacement from `rng` (default seed 0).
+    """
+    n = len(points)
+    if n < 3:
+        raise ValueError(f"local_transform_samples: need at least 3 points, got {n}")
+    k = min(k, n)
+    if k < 3:
+        raise ValueError(f"local_transform_samples: k must be >= 3, got {k}")
+    centres = np.arange(n)
+    if max_samples is not None and max_samples < n:
+        centres = np.sort((rng or np.random.default_rng(0)).choice(n, max_samples, replace=False))
+    idx = knn_indices(points, k, queries=points[centres])
+    fit = kabsch_flow(np.take(points, idx, axis=0), np.take(flow, idx, axis=0))
+    return TransformSamples(fit.R, fit.t, fit.valid, centres)
