@@ -1,8 +1,9 @@
 """numpy <-> torch at the boundary of the geometry functions.
 
 The math is written once, in torch. A function decorated with `numpy_io` accepts numpy arrays
-as well: they are wrapped as tensors (zero-copy, dtype kept) and every tensor in the result
-(also inside tuples and NamedTuples) is handed back as a numpy array.
+(and lists, scalars) as well: numpy arrays are wrapped as tensors (zero-copy, dtype kept) and,
+unless some input was a tensor, every tensor in the result (also inside tuples and
+NamedTuples) is handed back as a numpy array. Torch in, torch out; anything else, numpy out.
 """
 
 from __future__ import annotations
@@ -54,10 +55,9 @@ def numpy_io(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        uses_numpy = any(isinstance(a, np.ndarray) for a in (*args, *kwargs.values()))
-        if not uses_numpy:
-            return fn(*args, **kwargs)
         out = fn(*(_to_torch(a) for a in args), **{k: _to_torch(v) for k, v in kwargs.items()})
+        if any(isinstance(a, torch.Tensor) for a in (*args, *kwargs.values())):
+            return out
         return _to_numpy(out)
 
     return wrapper

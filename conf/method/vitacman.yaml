@@ -1,0 +1,11 @@
+# Vi-TacMan: predicted flow -> local Kabsch fits (one per movable point) -> directions at the
+# grasp point -> vMF fit -> Fréchet mean.
+name: vitacman
+estimator:
+  _target_: vitacman.direction.VitacmanEstimator
+  k: 16                    # neighbours per local fit
+  max_samples: null        # null: one transform sample per movable point
+  seed: ${seed}            # draws the subsample when max_samples is set
+  kappa_estimator: stein   # stein | mle
+  mean_estimator: frechet  # frechet | mle
+  min_flow: 1.0e-9         # metres; shorter flows count as no motion

@@ -1,0 +1,56 @@
+"""The console entry points and Hydra's run directories and launchers, as a user runs them."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BIN = Path(sys.executable).parent
+APP = Path(__file__).parent / "hydra_app.py"
+
+NOT_YET = {
+    "vitacman-assets": "asset generation",
+    "vitacman-build": "dataset building",
+    "vitacman-train": "training",
+    "vitacman-eval": "evaluation",
+    "vitacman-infer": "real RGB-D inference",
+    "vitacman-demo": "the end-to-end demo",
+}
+
+
+def run(*args, **kw):
+    return subprocess.run([*map(str, args)], capture_output=True, text=True, timeout=120, **kw)
+
+
+@pytest.mark.parametrize("entry_point", sorted(NOT_YET))
+def test_unfinished_entry_points_exit_cleanly(entry_point, tmp_path):
+    done = run(BIN / entry_point, f"paths.output_dir={tmp_path}")
+    assert done.returncode == 2, done.stderr
+    assert NOT_YET[entry_point] in done.stderr and "not implemented yet" in done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
+
+
+def test_entry_point_help_and_bad_override(tmp_path):
+    shown = run(BIN / "vitacman-train", "--cfg", "job", "trainer=ddp")
+    assert shown.returncode == 0 and "strategy: ddp" in shown.stdout
+    bad = run(BIN / "vitacman-train", "trainer=nonexistent")
+    assert bad.returncode == 1 and "nonexistent" in bad.stderr
+
+
+def test_single_run_directory(tmp_path):
+    done = run(sys.executable, APP, f"paths.output_dir={tmp_path}", "seed=7")
+    assert done.returncode == 0, done.stderr
+    (job,) = (tmp_path / "eval" / "runs").glob("*/job.json")
+    assert json.loads(job.read_text()) == {"seed": 7, "task": "eval", "method": "vitacman"}
+
+
+@pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local"])
+def test_multirun_sweeps_with_each_local_launcher(tmp_path, launcher):
+    done = run(sys.executable, APP, "-m", f"hydra/launcher={launcher}",
+               f"paths.output_dir={tmp_path}", "seed=0,1", "method=vitacman,normal_only")
+    assert done.returncode == 0, done.stderr
+    jobs = sorted((tmp_path / "eval" / "multirun").glob("*/*/job.json"))
+    got = sorted((j["seed"], j["method"]) for j in (json.loads(p.read_text()) for p in jobs))
+    assert got == [(0, "normal_only"), (0, "vitacman"), (1, "normal_only"), (1, "vitacman")]
