@@ -214,7 +214,7 @@ def _fit(src: torch.Tensor, disp: torch.Tensor, w: torch.Tensor | None) -> Kabsc
         df = (4.0 * lam * lam + 2.0 * c2) * lam + c1
         step = torch.where(df > 0, f / torch.where(df > 0, df, 1.0), 0.0)
         lam = lam - step
-        if bool((step.abs() <= 1e-15 * tiny).all()):
+        if bool((step.abs() <= 1e-12 * tiny).all()):  # quadratic: the next step is ~1e-24
             break
 
     # Eigenvector of lam: any non-zero column of adj(N - lam I); take the largest.
