@@ -6,6 +6,9 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.vitacman-installed
+VULKAN_STAMP := $(VENV)/.vitacman-vulkan
+# The software Vulkan driver, when scripts/setup_vulkan.sh had to install one.
+WITH_VULKAN := if [ -f third_party/mesa/env.sh ]; then . third_party/mesa/env.sh; fi;
 # On a machine without a GPU the CPU wheel of this release is taken (it lies on disk on our
 # machines); a plain `torch` requirement would pull a multi-GB CUDA build.
 TORCH_SPEC ?= torch==2.13.0
@@ -13,7 +16,7 @@ PYTEST_ARGS ?=
 
 .PHONY: setup test test-fast demo bench lint clean
 
-setup: $(STAMP)
+setup: $(STAMP) $(VULKAN_STAMP)
 
 $(STAMP): pyproject.toml Makefile
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,17 +30,22 @@ $(STAMP): pyproject.toml Makefile
 	$(BIN)/python -m pip install -q -e '.[dev]'
 	@touch $(STAMP)
 
+# SAPIEN renders through Vulkan: without a device (no GPU), unpack Mesa's lavapipe locally.
+$(VULKAN_STAMP): $(STAMP) scripts/setup_vulkan.sh
+	scripts/setup_vulkan.sh $(BIN)/python
+	@touch $(VULKAN_STAMP)
+
 test: setup
-	$(BIN)/python -m pytest $(PYTEST_ARGS)
+	@$(WITH_VULKAN) $(BIN)/python -m pytest $(PYTEST_ARGS)
 
 test-fast: setup
-	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
+	@$(WITH_VULKAN) $(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
 
 demo: setup
-	$(BIN)/vitacman-demo
+	@$(WITH_VULKAN) $(BIN)/vitacman-demo
 
 bench: setup
-	@for script in benchmarks/bench_*.py; do \
+	@$(WITH_VULKAN) for script in benchmarks/bench_*.py; do \
 		echo "== $$script"; $(BIN)/python $$script || exit 1; \
 	done
 
@@ -45,4 +53,4 @@ lint: setup
 	$(BIN)/ruff check src tests benchmarks
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache third_party/mesa
