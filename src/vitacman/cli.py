@@ -29,7 +29,22 @@ def _not_yet(entry_point: str, what: str) -> None:
 @hydra.main(config_name="assets", **_MAIN)
 def assets(cfg: DictConfig) -> None:
     """Generate procedural articulated objects / index PartNet-Mobility folders."""
-    _not_yet("vitacman-assets", "asset generation (procedural objects, PartNet-Mobility index)")
+    from omegaconf import OmegaConf
+
+    from vitacman.assets.catalog import build_catalog
+
+    result = build_catalog(
+        OmegaConf.to_container(cfg.assets, resolve=True),
+        OmegaConf.to_container(cfg.split, resolve=True),
+        int(cfg.seed),
+    )
+    total = sum(sum(c.values()) for c in result.counts.values())
+    print(f"vitacman-assets: {total} objects in {result.output_dir}")
+    for category, counts in sorted(result.counts.items()):
+        print(f"  {category}: " + ", ".join(f"{s} {n}" for s, n in sorted(counts.items())))
+    if result.skipped:
+        print(f"  skipped {len(result.skipped)} folders, e.g. {result.skipped[0]}")
+    print(f"index: {result.index_json} and {result.index_csv}")
 
 
 @hydra.main(config_name="build", **_MAIN)

@@ -1,0 +1,149 @@
+"""The library side of `vitacman-assets`: make or find the objects, split them, write the index.
+
+`source: procedural` writes `per_category` objects of each category into `output_dir` as
+<category>_<index:04d> folders (resumable: complete folders made with the same seed and ranges
+are kept, other ones are refused); `source: partnet_mobility` indexes the PartNet-Mobility
+folders under `partnet_dir` in place, skipping categories other than the eight.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from vitacman.assets.categories import CATEGORIES
+from vitacman.assets.errors import AssetError, UnknownCategoryError
+from vitacman.assets.index import IndexEntry, write_index
+from vitacman.assets.loader import META, MOBILITY_URDF, load_object
+from vitacman.assets.model import ObjectModel
+from vitacman.assets.procedural import build_object, object_seed
+from vitacman.assets.procedural.writer import write_object
+from vitacman.assets.split import assign_splits
+
+GENERATOR_VERSION = 1
+
+
+@dataclass(frozen=True)
+class CatalogResult:
+    """Where the index went, what it holds, and the folders skipped (PartNet-Mobility only)."""
+
+    output_dir: Path
+    index_json: Path
+    index_csv: Path
+    counts: dict[str, dict[str, int]]
+    skipped: list[str] = field(default_factory=list)
+
+
+def _provenance(seed: int, index: int, ranges: Mapping) -> dict:
+    digest = hashlib.sha256(json.dumps(ranges, sort_keys=True).encode()).hexdigest()[:16]
+    return {
+        "generator_version": GENERATOR_VERSION,
+        "seed": int(seed),
+        "index": int(index),
+        "ranges_sha256": digest,
+    }
+
+
+def object_id(category: str, index: int) -> str:
+    return f"{category}_{index:04d}"
+
+
+def generate_procedural(
+    output_dir: Path,
+    categories,
+    per_category: int,
+    seed: int,
+    generator: Mapping,
+    progress: bool = True,
+) -> list[ObjectModel]:
+    """Write the missing objects, keep the complete ones; returns every requested object's model."""
+    output_dir.mkdir(parents=True, exist_ok=True)
+    jobs = [(c, i) for c in categories for i in range(per_category)]
+    models = []
+    for category, index in tqdm(jobs, desc="vitacman-assets", unit="object", disable=not progress):
+        folder = output_dir / object_id(category, index)
+        ranges = {"category": generator[category], "common": generator["common"]}
+        provenance = _provenance(seed, index, ranges)
+        if folder.exists():
+            found = (
+                json.loads((folder / META).read_text()).get("vitacman")
+                if (folder / META).is_file()
+                else None
+            )
+            if found != provenance:
+                raise AssetError(
+                    folder / META,
+                    f"was generated with other settings ({found}, now {provenance}); "
+                    "choose another assets.output_dir or delete the folder",
+                )
+        else:
+            spec = build_object(
+                category,
+                folder.name,
+                object_seed(seed, category, index),
+                generator[category],
+                generator["common"],
+            )
+            write_object(spec, folder, provenance)
+        models.append(load_object(folder))
+    return models
+
+
+def index_partnet(
+    root: Path, categories, progress: bool = True
+) -> tuple[list[ObjectModel], list[str]]:
+    """Load every object folder under `root`; those outside `categories` are skipped (listed)."""
+    if not root.is_dir():
+        raise AssetError(root, "PartNet-Mobility folder not found (set assets.partnet_dir)")
+    folders = sorted(p for p in root.iterdir() if (p / MOBILITY_URDF).is_file())
+    if not folders:
+        raise AssetError(root, f"no object folders (sub-folders with {MOBILITY_URDF})")
+    models, skipped = [], []
+    for folder in tqdm(folders, desc="vitacman-assets", unit="object", disable=not progress):
+        try:
+            model = load_object(folder)
+        except UnknownCategoryError as err:
+            skipped.append(f"{folder.name}: {err.problem}")
+            continue
+        if model.category in categories:
+            models.append(model)
+        else:
+            skipped.append(f"{folder.name}: category {model.category} not requested")
+    return models, skipped
+
+
+def build_catalog(assets: Mapping, split: Mapping, seed: int) -> CatalogResult:
+    """Run `vitacman-assets` on plain config dicts (the `assets` and `split` nodes)."""
+    categories = list(assets["categories"])
+    unknown = [c for c in categories if c not in CATEGORIES]
+    if unknown:
+        raise ValueError(
+            f"assets.categories: unknown {unknown}; the categories are {list(CATEGORIES)}"
+        )
+    output_dir = Path(assets["output_dir"])
+    progress = bool(assets.get("progress", True))
+    skipped: list[str] = []
+    if assets["source"] == "procedural":
+        models = generate_procedural(
+            output_dir, categories, int(assets["per_category"]), seed, assets["generator"], progress
+        )
+    elif assets["source"] == "partnet_mobility":
+        models, skipped = index_partnet(Path(assets["partnet_dir"]), categories, progress)
+    else:
+        raise ValueError(
+            f"assets.source must be procedural or partnet_mobility, got {assets['source']!r}"
+        )
+    splits = assign_splits({m.object_id: m.category for m in models}, split, seed)
+    entries = [IndexEntry(m, splits[m.object_id]) for m in models]
+    counts: dict[str, dict[str, int]] = {}
+    for e in entries:
+        counts.setdefault(e.model.category, {}).setdefault(e.split, 0)
+        counts[e.model.category][e.split] += 1
+    info = {"source": assets["source"], "seed": int(seed), "split": dict(split), "counts": counts}
+    index_json, index_csv = write_index(output_dir, entries, info)
+    return CatalogResult(output_dir, index_json, index_csv, counts, skipped)

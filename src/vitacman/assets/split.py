@@ -1,0 +1,68 @@
+"""Train / val / test assignment of objects, by category (the paper's) or by object.
+
+`by: category`: the objects of `train` categories are split train/val at the object level
+(`val_fraction` of each category, exactly rounded), those of `test` categories are test.
+`by: object`: each category's objects are split by `fractions` {train, val, test}. Both are
+seeded: the same seed and the same objects give the same split.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from vitacman.assets.categories import CATEGORIES
+
+SPLITS = ("train", "val", "test")
+
+
+def _shuffled(ids: Sequence[str], seed: int, category: str) -> list[str]:
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), CATEGORIES.index(category)]))
+    ids = sorted(ids)
+    return [ids[i] for i in rng.permutation(len(ids))]
+
+
+def _counts(n: int, fractions: Sequence[float]) -> list[int]:
+    """n items divided by `fractions` (summing to 1), largest remainder first."""
+    raw = np.asarray(fractions, float) * n
+    counts = np.floor(raw).astype(int)
+    for i in np.argsort(-(raw - counts), kind="stable")[: n - counts.sum()]:
+        counts[i] += 1
+    return counts.tolist()
+
+
+def assign_splits(objects: Mapping[str, str], split: Mapping, seed: int) -> dict[str, str]:
+    """object id -> "train" | "val" | "test" for `objects` (object id -> category)."""
+    by = split.get("by")
+    if by == "category":
+        fractions = None
+        train, test = set(split["train"]), set(split["test"])
+        if train & test:
+            both = sorted(train & test)
+            raise ValueError(f"split {split.get('name')!r}: categories {both} in train and test")
+        val = float(split.get("val_fraction", 0.0))
+    elif by == "object":
+        fractions = [float(split["fractions"].get(s, 0.0)) for s in SPLITS]
+        if min(fractions) < 0 or abs(sum(fractions) - 1) > 1e-9:
+            raise ValueError(
+                f"split {split.get('name')!r}: fractions must be >= 0 and sum to 1, got {fractions}"
+            )
+    else:
+        raise ValueError(f"split.by must be 'category' or 'object', got {by!r}")
+    result = {}
+    for category in sorted(set(objects.values())):
+        ids = _shuffled([i for i, c in objects.items() if c == category], seed, category)
+        if fractions is None:
+            if category in test:
+                counts = [0, 0, len(ids)]
+            elif category in train:
+                counts = _counts(len(ids), [1 - val, val, 0.0])
+            else:
+                name = split.get("name")
+                raise ValueError(f"split {name!r}: {category!r} is in neither train nor test")
+        else:
+            counts = _counts(len(ids), fractions)
+        names = [s for s, c in zip(SPLITS, counts, strict=True) for _ in range(c)]
+        result.update(zip(ids, names, strict=True))
+    return result
