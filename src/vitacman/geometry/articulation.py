@@ -50,6 +50,7 @@ def joint_direction(joint_type: str, axis, origin, point, sign=1.0) -> torch.Ten
     if joint_type == "prismatic":
         d = axis.expand(torch.broadcast_shapes(axis.shape, point.shape))
     else:
-        d = torch.linalg.cross(axis, point.to(dtype) - as_tensor(origin).to(dtype), dim=-1)
+        lever = point.to(dtype) - as_tensor(origin).to(dtype)
+        d = torch.linalg.cross(*torch.broadcast_tensors(axis, lever), dim=-1)
     norm = torch.linalg.vector_norm(d, dim=-1, keepdim=True)
     return torch.where(norm > 1e-12, sign[..., None] * d / norm.clamp_min(1e-12), 0.0)
