@@ -8,17 +8,16 @@ seeded: the same seed and the same objects give the same split.
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-
-from vitacman.assets.categories import CATEGORIES
 
 SPLITS = ("train", "val", "test")
 
 
 def _shuffled(ids: Sequence[str], seed: int, category: str) -> list[str]:
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), CATEGORIES.index(category)]))
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(category.encode())]))
     ids = sorted(ids)
     return [ids[i] for i in rng.permutation(len(ids))]
 
@@ -52,17 +51,16 @@ def assign_splits(objects: Mapping[str, str], split: Mapping, seed: int) -> dict
         raise ValueError(f"split.by must be 'category' or 'object', got {by!r}")
     result = {}
     for category in sorted(set(objects.values())):
+        if fractions is None and category not in train | test:
+            name = split.get("name")
+            raise ValueError(f"split {name!r}: {category!r} is in neither train nor test")
         ids = _shuffled([i for i, c in objects.items() if c == category], seed, category)
-        if fractions is None:
-            if category in test:
-                counts = [0, 0, len(ids)]
-            elif category in train:
-                counts = _counts(len(ids), [1 - val, val, 0.0])
-            else:
-                name = split.get("name")
-                raise ValueError(f"split {name!r}: {category!r} is in neither train nor test")
-        else:
+        if fractions is not None:
             counts = _counts(len(ids), fractions)
+        elif category in test:
+            counts = [0, 0, len(ids)]
+        else:
+            counts = _counts(len(ids), [1 - val, val, 0.0])
         names = [s for s, c in zip(SPLITS, counts, strict=True) for _ in range(c)]
         result.update(zip(ids, names, strict=True))
     return result

@@ -184,7 +184,7 @@ def microwave(P: Parts, p: Mapping) -> None:
             "body",
             "divider",
         )
-        y[1 - side] = divider[0] if side else divider[1]
+        y[side] = divider[0] if side else divider[1]
         plate_y = (
             (divider[0] + t / 2 + g / 2, hi[1]) if side else (lo[1], divider[1] - t / 2 - g / 2)
         )
