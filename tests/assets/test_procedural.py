@@ -13,7 +13,7 @@ from vitacman.assets.urdf import read_urdf
 from vitacman.geometry import joint_transform
 
 from .conftest import OBJECTS_PER_CATEGORY
-from .helpers import SapienObject, copy_text_files, obj_vertices, open_amount
+from .helpers import SapienObject, copy_text_files, make_object, obj_vertices, open_amount
 
 CASES = [f"{c}_{i:04d}" for c in CATEGORIES for i in range(OBJECTS_PER_CATEGORY)]
 
@@ -183,4 +183,31 @@ def test_the_partnet_mobility_form_has_the_same_joints(case, tmp_path):
         np.testing.assert_allclose(a.axis, b.axis)
         np.testing.assert_allclose(a.origin, b.origin)
         assert (a.lower, a.upper, a.link) == (b.lower, b.upper, b.link)
+    # the merged handles sit where the separate ones do
+    merged = link_meshes(plain.folder, read_urdf(plain.urdf_path))
+    split = link_meshes(folder, read_urdf(model.urdf_path))
+    for a, b in zip(plain.movable_parts, model.movable_parts, strict=True):
+        ours = np.vstack(merged[a.link])
+        theirs = np.vstack([v for link in b.links for v in split[link]])
+        np.testing.assert_allclose(np.sort(ours, axis=0), np.sort(theirs, axis=0), atol=2e-6)
     SapienObject(plain.urdf_path)
+
+
+def test_sliding_doors_slide_across_the_front_not_off_it(generator_ranges, tmp_path):
+    """Fully open, a sliding door still lies within the body's width (behind its twin)."""
+    ranges = {**generator_ranges}
+    ranges["storage_furniture"] = {**ranges["storage_furniture"], "row": {"sliding_doors": 1}}
+    for index in range(3):
+        _, folder = make_object(ranges, "storage_furniture", index, tmp_path / f"s{index}")
+        model = load_object(folder)
+        urdf = read_urdf(model.urdf_path)
+        meshes = link_meshes(folder, urdf)
+        body = np.vstack(meshes[urdf.joints[0].child])
+        assert {p.semantic for p in model.movable_parts} == {"sliding_door"}
+        for part in model.movable_parts:
+            q = open_amount(part.lower, part.upper)
+            T = joint_transform(
+                "prismatic", np.array(part.axis), np.array(part.origin), np.array(q)
+            )
+            y = (np.vstack(meshes[part.link]) + T[:3, 3])[:, 1]
+            assert body[:, 1].min() - 1e-6 <= y.min() and y.max() <= body[:, 1].max() + 1e-6
