@@ -160,7 +160,7 @@ class ObjectBuilder:
             k for k, v in self.links.items() if v.handle
         ]
         name = {key: f"link_{i}" for i, key in enumerate(order)}
-        pieces, mesh_files, counter = {}, {}, 0
+        pieces, refs, counter = {}, {}, 0
         for key in order:
             link = self.links[key]
             shift = np.eye(4)
@@ -173,25 +173,19 @@ class ObjectBuilder:
                 )
                 for p in link.pieces
             )
-            mesh_files[name[key]] = tuple(
-                f"textured_objs/original-{counter + i}.obj" for i in range(len(link.pieces))
+            refs[name[key]] = tuple(
+                MeshRef(f"textured_objs/original-{counter + i}.obj", name=f"{p.name}-{counter + i}")
+                for i, p in enumerate(link.pieces)
             )
             counter += len(link.pieces)
 
-        def refs(link_name: str) -> tuple[MeshRef, ...]:
-            return tuple(
-                MeshRef(f, name=f"{p.name}-{f.split('-')[-1].split('.')[0]}")
-                for p, f in zip(pieces[link_name], mesh_files[link_name], strict=True)
-            )
-
         def joint_of(i: int, key: str) -> Joint:
             link = self.links[key]
-            parent_key = link.parent if link.parent is not None else None
-            parent_origin = self.links[parent_key].origin if parent_key else np.zeros(3)
+            parent_origin = self.links[link.parent].origin if link.parent else np.zeros(3)
             return Joint(
                 name=f"joint_{i}",
                 type=link.joint_type,
-                parent=name[parent_key] if parent_key else ROOT,
+                parent=name[link.parent] if link.parent else ROOT,
                 child=name[key],
                 xyz=tuple(float(v) for v in np.round(link.origin - parent_origin, 6)),
                 axis=tuple(float(v) for v in link.axis),
@@ -202,7 +196,7 @@ class ObjectBuilder:
         joints = tuple(joint_of(i, key) for i, key in enumerate(order))
         annotated = Urdf(
             self.object_id,
-            (Link(ROOT), *(Link(name[k], refs(name[k]), refs(name[k])) for k in order)),
+            (Link(ROOT), *(Link(name[k], refs[name[k]], refs[name[k]]) for k in order)),
             joints,
         )
         mobility = _merge_fixed_handles(annotated, {name[k] for k in order if self.links[k].handle})
@@ -222,7 +216,7 @@ class ObjectBuilder:
             semantics,
             parts,
             pieces,
-            mesh_files,
+            {link: tuple(r.filename for r in rs) for link, rs in refs.items()},
             dict(self.colors),
             handle_parent,
         )

@@ -32,9 +32,10 @@ def unit(axis: int, sign: float = 1.0) -> np.ndarray:
     return v
 
 
-def _extent(**lengths_along) -> np.ndarray:
-    """Full extents of an axis-aligned box from {unit vector name: (vector, length)} pairs."""
-    return sum(np.abs(v) * length for v, length in lengths_along.values())
+def _extent(e, n, w, along: float, out: float, across: float) -> np.ndarray:
+    """(3,) full extents of an axis-aligned box measuring `along` on the axis e, `out` on n and
+    `across` on w (e, n, w: orthogonal unit axis vectors)."""
+    return np.abs(e) * along + np.abs(n) * out + np.abs(w) * across
 
 
 class Parts:
@@ -313,7 +314,7 @@ class Parts:
             self.b.box(
                 key,
                 a + n * depth / 2,
-                _extent(e=(e, length), n=(n, depth), w=(w, thick)),
+                _extent(e, n, w, length, depth, thick),
                 material,
                 "edge_pull",
             )
@@ -323,7 +324,7 @@ class Parts:
             self.b.box(
                 key,
                 a + n * (standoff + thick / 2),
-                _extent(e=(e, length), n=(n, thick), w=(w, thick)),
+                _extent(e, n, w, length, thick, thick),
                 material,
                 "bar",
             )
@@ -332,7 +333,7 @@ class Parts:
                 self.b.box(
                     key,
                     post,
-                    _extent(e=(e, thick), n=(n, standoff), w=(w, thick)),
+                    _extent(e, n, w, thick, standoff, thick),
                     material,
                     "post",
                 )
@@ -351,7 +352,7 @@ class Parts:
         self.b.box(
             key,
             a + e * (length / 2 - thick / 2) + n * (standoff + thick / 2),
-            _extent(e=(e, length), n=(n, thick), w=(w, thick)),
+            _extent(e, n, w, length, thick, thick),
             material,
             "lever",
         )
