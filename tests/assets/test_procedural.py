@@ -211,3 +211,52 @@ def test_sliding_doors_slide_across_the_front_not_off_it(generator_ranges, tmp_p
             )
             y = (np.vstack(meshes[part.link]) + T[:3, 3])[:, 1]
             assert body[:, 1].min() - 1e-6 <= y.min() and y.max() <= body[:, 1].max() + 1e-6
+
+
+@pytest.fixture(scope="module")
+def render_ready():
+    """SAPIEN with a render system (the project's lavapipe where there is no GPU), or skip."""
+    import sapien
+
+    from vitacman.sim.vulkan import use_project_vulkan_driver
+
+    use_project_vulkan_driver()
+    try:
+        sapien.render.RenderSystem()
+    except RuntimeError as err:
+        pytest.skip(f"no Vulkan device for SAPIEN's renderer: {err}")
+
+
+def test_loads_with_its_visuals_and_colours(generated, render_ready):
+    """With a renderer, SAPIEN reads every OBJ and its MTL colour: one render shape per visual."""
+    import sapien
+
+    for _, folder in generated[::OBJECTS_PER_CATEGORY]:
+        model = load_object(folder)
+        colours, name = {}, None
+        for line in (folder / "textured_objs/materials.mtl").read_text().splitlines():
+            if line.startswith("newmtl"):
+                name = line.split()[1]
+            elif line.startswith("Kd"):
+                colours[name] = [float(v) for v in line.split()[1:]]
+        scene = sapien.Scene()
+        loader = scene.create_urdf_loader()
+        loader.fix_root_link = True
+        links = {link.name: link for link in loader.load(model.urdf_path).links}
+        for link in read_urdf(model.urdf_path).links:
+            body = links[link.name].entity.find_component_by_type(sapien.render.RenderBodyComponent)
+            shapes = body.render_shapes if body else []
+            assert len(shapes) == len(link.visuals), link.name
+            for shape, ref in zip(shapes, link.visuals, strict=True):
+                text = (folder / ref.filename).read_text()
+                material = next(
+                    line.split()[1] for line in text.splitlines() if line.startswith("usemtl")
+                )
+                (part,) = shape.parts
+                np.testing.assert_allclose(
+                    part.material.base_color[:3], colours[material], atol=1e-4
+                )
+                assert len(part.triangles) == text.count("\nf ")
+                obj = np.unique(np.round(obj_vertices(folder / ref.filename), 5), axis=0)
+                ours = np.unique(np.round(part.vertices.astype(float), 5), axis=0)
+                np.testing.assert_allclose(ours, obj, atol=1e-5)
