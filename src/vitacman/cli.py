@@ -26,6 +26,12 @@ def _not_yet(entry_point: str, what: str) -> None:
     sys.exit(2)
 
 
+def _fail(entry_point: str, err: Exception) -> None:
+    """Exit with status 1 and the error's message (bad input is not a crash: no traceback)."""
+    print(f"{entry_point}: {err}", file=sys.stderr)
+    sys.exit(1)
+
+
 @hydra.main(config_name="assets", **_MAIN)
 def assets(cfg: DictConfig) -> None:
     """Generate procedural articulated objects / index PartNet-Mobility folders."""
@@ -50,7 +56,24 @@ def assets(cfg: DictConfig) -> None:
 @hydra.main(config_name="build", **_MAIN)
 def build(cfg: DictConfig) -> None:
     """Render objects in SAPIEN into a sharded dataset."""
-    _not_yet("vitacman-build", "dataset building (SAPIEN rendering, ground-truth flow, COCO)")
+    from omegaconf import OmegaConf
+
+    from vitacman.data.builder import format_report, run_build
+    from vitacman.sim import RenderingUnavailable
+
+    dataset = OmegaConf.to_container(cfg.dataset, resolve=True)
+    render = OmegaConf.to_container(cfg.render, resolve=True)
+    try:
+        manifest = run_build(dataset, render, int(cfg.seed), cfg.shard, bool(cfg.progress),
+                             config=OmegaConf.to_container(cfg, resolve=True))
+    except (FileNotFoundError, ValueError, RenderingUnavailable) as err:
+        _fail("vitacman-build", err)
+    if manifest is None:
+        print(f"vitacman-build: shard {cfg.shard} done; other shards still to build in "
+              f"{dataset['root']}")
+        return
+    print(format_report(manifest))
+    print(f"vitacman-build: dataset in {dataset['root']} (manifest.json, shards/, coco/)")
 
 
 @hydra.main(config_name="train", **_MAIN)

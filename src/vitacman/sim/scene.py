@@ -46,10 +46,25 @@ def configure_renderer(settings: RenderSettings) -> None:
         sapien.render.set_ray_tracing_denoiser(settings.denoiser)
 
 
+_DEVICE_KEEPALIVE: list = []
+
+
+def _keep_render_device() -> None:
+    """Hold one render system for the life of the process.
+
+    SAPIEN frees the Vulkan device with the last scene that uses it, and the next scene pays
+    the whole start-up again (5-15 s on lavapipe): one object after another, every first
+    frame would cost that much.
+    """
+    if not _DEVICE_KEEPALIVE:
+        _DEVICE_KEEPALIVE.append(sapien.render.RenderSystem())
+
+
 class ArticulatedScene:
     """One object in its own SAPIEN scene, with lookup tables from render ids to part ids."""
 
     def __init__(self, model: ObjectModel, settings: RenderSettings) -> None:
+        _keep_render_device()
         self.model = model
         self.settings = settings
         self.scene = sapien.Scene()

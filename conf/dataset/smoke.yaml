@@ -1,0 +1,21 @@
+# A few views of one object per category: seconds to minutes on 2 cores; the test default.
+name: smoke
+root: ${paths.data_dir}/datasets/${dataset.name}_${assets.source}_seed${seed}
+assets_index: ${assets.index}
+views_per_object: 2
+n_shards: 2
+max_objects_per_split_category: 1
+splits: [train, val, test]
+joint_mode: uniform
+partial_max: 0.5
+azimuth_deg: [-60.0, 60.0]
+elevation_deg: [5.0, 45.0]
+distance: [1.1, 1.8]        # multiples of the object's bounding-box diagonal
+lookat_jitter: 0.05         # m
+ambient: [0.2, 0.5]
+light_intensity: [0.5, 1.2]
+randomize_materials: true
+max_points: 8192
+min_visible_points: 100
+flow_delta_revolute: 0.05   # rad
+flow_delta_prismatic: 0.02  # m
