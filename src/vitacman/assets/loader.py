@@ -44,8 +44,8 @@ def read_model_cat(folder: Path) -> tuple[str, dict]:
         meta = json.loads(path.read_text())
     except json.JSONDecodeError as err:
         raise AssetError(path, f"malformed JSON ({err})") from None
-    if not isinstance(meta, dict) or "model_cat" not in meta:
-        raise AssetError(path, "no model_cat entry")
+    if not isinstance(meta, dict) or not isinstance(meta.get("model_cat"), str):
+        raise AssetError(path, "no model_cat entry (a string)")
     return category_from_model_cat(meta["model_cat"], path), meta
 
 
