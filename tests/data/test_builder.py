@@ -1,0 +1,140 @@
+"""The dataset builder end to end on a tiny procedural index: shards, COCO, manifest, resume."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from vitacman.assets.catalog import build_catalog
+from vitacman.config import compose
+from vitacman.data import ShardReader, read_manifest
+from vitacman.data.builder import run_build, shard_paths
+
+sim = pytest.importorskip("vitacman.sim")
+
+
+@pytest.fixture(scope="module")
+def asset_index(tmp_path_factory) -> Path:
+    """Two procedural objects, a training and a held-out category; rendering must work."""
+    try:
+        sim.check_rendering()
+    except sim.RenderingUnavailable as err:
+        pytest.skip(str(err))
+    out = tmp_path_factory.mktemp("assets")
+    cfg = compose("assets", [f"assets.output_dir={out}", "assets.per_category=1",
+                             "assets.categories=[microwave,door]", "assets.progress=false"])
+    result = build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
+                           OmegaConf.to_container(cfg.split, resolve=True), 0)
+    return Path(result.index_json)
+
+
+def tiny(index: Path, root: Path, **overrides):
+    overrides = {"n_shards": 2, "views_per_object": 2, "max_points": 2048,
+                 "min_visible_points": 50, **overrides}
+    cfg = compose("build", [f"dataset.root={root}", f"dataset.assets_index={index}",
+                            "render.width=160", "render.height=120"]
+                  + [f"dataset.{k}={v}" for k, v in overrides.items()])
+    return (OmegaConf.to_container(cfg.dataset, resolve=True),
+            OmegaConf.to_container(cfg.render, resolve=True))
+
+
+def test_tiny_build_writes_shards_coco_and_manifest(asset_index, tmp_path):
+    from pycocotools.coco import COCO
+
+    dataset, render = tiny(asset_index, tmp_path)
+    manifest = run_build(dataset, render, seed=0, shard=None, progress=False)
+    assert manifest["counts"]["total"] == 4 and not manifest["failures"]
+    assert manifest["counts"]["by_split"]["test"] == 2  # the door is held out
+    assert read_manifest(tmp_path / "manifest.json")["counts"] == manifest["counts"]
+    ids = []
+    for shard in manifest["shards"]:
+        with ShardReader(tmp_path / shard["path"]) as reader:
+            for i in range(len(reader)):
+                sample = reader[i]
+                ids.append(sample["sample_id"])
+                assert sample["points"].shape[0] <= 2048 and sample["flows"].shape[1:] == (
+                    sample["points"].shape[0], 3)
+                assert sample["rgb"].shape == (120, 160, 3)
+    assert sorted(ids) == sorted(s["sample_id"] for s in manifest["samples"])
+    for split, n in manifest["counts"]["by_split"].items():
+        if n:
+            coco = COCO(str(tmp_path / "coco" / split / "annotations.json"))
+            assert len(coco.getImgIds()) == n
+            assert {c["name"] for c in coco.loadCats(coco.getCatIds())} == {"holdable", "movable"}
+            for image in coco.loadImgs(coco.getImgIds()):
+                assert (tmp_path / "coco" / split / "images" / image["file_name"]).exists()
+
+
+def test_same_config_gives_the_same_samples(asset_index, tmp_path):
+    dataset_a, render = tiny(asset_index, tmp_path / "a", n_shards=1)
+    dataset_b, _ = tiny(asset_index, tmp_path / "b", n_shards=2)  # other shard layout
+    run_build(dataset_a, render, seed=0, shard=None, progress=False)
+    run_build(dataset_b, render, seed=0, shard=None, progress=False)
+    a = {}
+    with ShardReader(shard_paths(tmp_path / "a", 0)[0]) as reader:
+        for i in range(len(reader)):
+            a[reader[i]["sample_id"]] = reader[i]
+    for shard in range(2):
+        with ShardReader(shard_paths(tmp_path / "b", shard)[0]) as reader:
+            for i in range(len(reader)):
+                s = reader[i]
+                np.testing.assert_array_equal(s["points"], a[s["sample_id"]]["points"])
+                np.testing.assert_array_equal(s["flows"], a[s["sample_id"]]["flows"])
+
+
+def test_interrupted_build_resumes_without_duplicates(asset_index, tmp_path, monkeypatch):
+    dataset, render = tiny(asset_index, tmp_path)
+    assert run_build(dataset, render, seed=0, shard=0, progress=False) is None  # shard 1 missing
+    done = shard_paths(tmp_path, 0)[0].stat().st_mtime_ns
+
+    from vitacman.data import builder
+
+    real = builder._render_object
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt  # the job is stopped while rendering shard 1
+
+    monkeypatch.setattr(builder, "_render_object", killed)
+    with pytest.raises(KeyboardInterrupt):
+        run_build(dataset, render, seed=0, shard=1, progress=False)
+    assert not shard_paths(tmp_path, 1)[0].exists() and not shard_paths(tmp_path, 1)[1].exists()
+    assert not list((tmp_path / "shards").glob("*.tmp*"))  # nothing half-written is left
+
+    monkeypatch.setattr(builder, "_render_object", real)
+    manifest = run_build(dataset, render, seed=0, shard=None, progress=False)
+    assert shard_paths(tmp_path, 0)[0].stat().st_mtime_ns == done  # the finished shard is kept
+    ids = [s["sample_id"] for s in manifest["samples"]]
+    assert len(ids) == len(set(ids)) == 4
+
+
+def test_broken_object_is_skipped_and_reported(asset_index, tmp_path):
+    index = json.loads(asset_index.read_text())
+    broken_root = tmp_path / "assets"
+    shutil.copytree(asset_index.parent, broken_root)
+    victim = index["objects"][0]["model"]["object_id"]
+    urdf = broken_root / Path(index["objects"][0]["model"]["urdf_path"])
+    urdf.write_text("<robot name='broken'><link name='base'/>")  # truncated, malformed XML
+    dataset, render = tiny(broken_root / asset_index.name, tmp_path / "out")
+    manifest = run_build(dataset, render, seed=0, shard=None, progress=False)
+    assert [f["object_id"] for f in manifest["failures"]] == [victim]
+    assert manifest["counts"]["total"] == 2  # the other object's views are all there
+    assert all(s["object_id"] != victim for s in manifest["samples"])
+
+
+@pytest.mark.slow
+def test_parallel_shards_with_joblib_then_merge(asset_index, tmp_path):
+    root = tmp_path / "ds"
+    cmd = [str(Path(sys.executable).parent / "vitacman-build"), "-m", "shard=0,1",
+           "hydra/launcher=joblib", f"paths.output_dir={tmp_path / 'out'}",
+           f"dataset.root={root}", f"dataset.assets_index={asset_index}",
+           "dataset.views_per_object=2", "dataset.max_points=2048", "render.width=160",
+           "render.height=120", "dataset.min_visible_points=50", "progress=false"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    manifest = read_manifest(root / "manifest.json")
+    assert manifest["counts"]["total"] == 4 and len(manifest["shards"]) == 2
