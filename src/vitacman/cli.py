@@ -39,11 +39,14 @@ def assets(cfg: DictConfig) -> None:
 
     from vitacman.assets.catalog import build_catalog
 
-    result = build_catalog(
-        OmegaConf.to_container(cfg.assets, resolve=True),
-        OmegaConf.to_container(cfg.split, resolve=True),
-        int(cfg.seed),
-    )
+    try:
+        result = build_catalog(
+            OmegaConf.to_container(cfg.assets, resolve=True),
+            OmegaConf.to_container(cfg.split, resolve=True),
+            int(cfg.seed),
+        )
+    except ValueError as err:  # AssetError included: bad config or object folders
+        _fail("vitacman-assets", err)
     total = sum(sum(c.values()) for c in result.counts.values())
     print(f"vitacman-assets: {total} objects in {result.output_dir}")
     for category, counts in sorted(result.counts.items()):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -126,22 +125,36 @@ def test_bad_catalog_settings(tmp_path):
         )
 
 
-def test_console_entry_point(tmp_path):
-    done = subprocess.run(
-        [
-            str(Path(sys.executable).parent / "vitacman-assets"),
-            "assets.per_category=1",
-            "assets.categories=[trash_can]",
-            f"assets.output_dir={tmp_path / 'objects'}",
-            f"paths.output_dir={tmp_path / 'runs'}",
-            "assets.progress=false",
-        ],
+def console(*args, timeout=120):
+    return subprocess.run(
+        [str(Path(sys.executable).parent / "vitacman-assets"), *map(str, args)],
         capture_output=True,
         text=True,
-        timeout=120,
-        env={**os.environ, "HYDRA_FULL_ERROR": "1"},
+        timeout=timeout,
+    )
+
+
+def test_console_entry_point(tmp_path):
+    done = console(
+        "assets.per_category=1",
+        "assets.categories=[trash_can]",
+        f"assets.output_dir={tmp_path / 'objects'}",
+        f"paths.output_dir={tmp_path / 'runs'}",
+        "assets.progress=false",
     )
     assert done.returncode == 0, done.stderr
     assert f"1 objects in {tmp_path / 'objects'}" in done.stdout
     assert str(tmp_path / "objects" / "index.json") in done.stdout
     assert (tmp_path / "objects" / "trash_can_0000" / "mobility.urdf").is_file()
+
+
+def test_console_entry_point_reports_bad_input_without_a_traceback(tmp_path):
+    done = console(
+        "assets.source=partnet_mobility",
+        f"assets.partnet_dir={tmp_path / 'none'}",
+        f"assets.output_dir={tmp_path / 'out'}",
+        f"paths.output_dir={tmp_path / 'runs'}",
+    )
+    assert done.returncode == 1
+    assert f"vitacman-assets: {tmp_path / 'none'}: PartNet-Mobility folder not found" in done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
