@@ -11,8 +11,6 @@ BIN = Path(sys.executable).parent
 APP = Path(__file__).parent / "hydra_app.py"
 
 NOT_YET = {
-    "vitacman-assets": "asset generation",
-    "vitacman-build": "dataset building",
     "vitacman-train": "training",
     "vitacman-eval": "evaluation",
     "vitacman-infer": "real RGB-D inference",

@@ -138,3 +138,24 @@ def test_parallel_shards_with_joblib_then_merge(asset_index, tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     manifest = read_manifest(root / "manifest.json")
     assert manifest["counts"]["total"] == 4 and len(manifest["shards"]) == 2
+
+
+def test_partnet_mobility_object_builds_with_handles_labelled(partnet_dir, tmp_path):
+    from pycocotools.coco import COCO
+
+    try:
+        sim.check_rendering()
+    except sim.RenderingUnavailable as err:
+        pytest.skip(str(err))
+    cfg = compose("assets", ["assets.source=partnet_mobility",
+                             f"assets.partnet_dir={partnet_dir.parent}",
+                             f"assets.output_dir={tmp_path / 'assets'}", "assets.progress=false"])
+    index = build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
+                          OmegaConf.to_container(cfg.split, resolve=True), 0).index_json
+    dataset, render = tiny(Path(index), tmp_path / "ds", n_shards=1, views_per_object=3)
+    manifest = run_build(dataset, render, seed=0, shard=None, progress=False)
+    assert manifest["counts"]["by_category"] == {"storage_furniture": 3}
+    split = manifest["samples"][0]["split"]
+    coco = COCO(str(tmp_path / "ds" / "coco" / split / "annotations.json"))
+    names = [coco.loadCats(a["category_id"])[0]["name"] for a in coco.loadAnns(coco.getAnnIds())]
+    assert names.count("holdable") >= 2 and names.count("movable") >= 2

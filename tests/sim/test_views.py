@@ -8,18 +8,21 @@ from vitacman.geometry import apply_transform, joint_direction, joint_transform,
 sim = pytest.importorskip("vitacman.sim")
 
 
-@pytest.fixture(scope="module")
-def fixture_scene(partnet_dir):
-    from vitacman.assets import load_object
-
+def _renderer():
     try:
         sim.check_rendering()
     except sim.RenderingUnavailable as err:
         pytest.skip(str(err))
     settings = sim.RenderSettings(width=320, height=240)
     sim.configure_renderer(settings)
-    model = load_object(partnet_dir)
-    return sim.ArticulatedScene(model, settings)
+    return settings
+
+
+@pytest.fixture(scope="module")
+def fixture_scene(partnet_dir):
+    from vitacman.assets import load_object
+
+    return sim.ArticulatedScene(load_object(partnet_dir), _renderer())
 
 
 @pytest.fixture(scope="module")
@@ -32,6 +35,41 @@ def fixture_view(fixture_scene):
     return qpos, T, sample
 
 
+@pytest.fixture(scope="module")
+def drawer_scene_view(tmp_path_factory):
+    """A procedural storage furniture with two drawers (prismatic joints), half open."""
+    from omegaconf import OmegaConf
+
+    from vitacman.assets.catalog import build_catalog
+    from vitacman.config import compose
+
+    settings = _renderer()
+    cfg = compose("assets", [f"assets.output_dir={tmp_path_factory.mktemp('drawers')}",
+                             "assets.per_category=1", "assets.categories=[storage_furniture]",
+                             "assets.progress=false"])
+    result = build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
+                           OmegaConf.to_container(cfg.split, resolve=True), 0)
+    from vitacman.assets.index import read_index
+
+    model = read_index(result.index_json)[0].model
+    assert set(model.joint_types) == {"prismatic"}  # seed 0 draws a chest of drawers
+    scene = sim.ArticulatedScene(model, settings)
+    qpos = np.array([0.5 * (p.lower + p.upper) for p in model.movable_parts])
+    centre = scene.bounds().mean(0)
+    T = sim.look_at(centre + np.array([-2.0, -0.6, 0.8]), centre)
+    sample, reason = sim.render_view(scene, qpos, T, np.random.default_rng(0), sim.ViewSettings())
+    assert sample is not None, reason
+    return scene, qpos, T, sample
+
+
+@pytest.fixture(params=["partnet_fixture", "procedural_drawers"])
+def scene_view(request):
+    if request.param == "partnet_fixture":
+        scene = request.getfixturevalue("fixture_scene")
+        return (scene, *request.getfixturevalue("fixture_view"))
+    return request.getfixturevalue("drawer_scene_view")
+
+
 def test_fixture_renders_with_doors_and_handles_labelled(fixture_scene, fixture_view):
     _, _, s = fixture_view
     assert set(np.unique(s["movable_image"])) == {0, 1, 2}
@@ -41,21 +79,21 @@ def test_fixture_renders_with_doors_and_handles_labelled(fixture_scene, fixture_
     assert s["rgb"].std() > 5  # not a blank image
 
 
-def test_masks_equal_the_segmentation_of_each_parts_links(fixture_scene, fixture_view):
-    qpos, T, s = fixture_view
-    frame = fixture_scene.render(T)
-    model = fixture_scene.model
+def test_masks_equal_the_segmentation_of_each_parts_links(scene_view):
+    scene, qpos, T, s = scene_view
+    frame = scene.render(T)
+    model = scene.model
     for part in model.movable_parts:
-        ids = [fixture_scene.links[name].entity.per_scene_id for name in part.links]
+        ids = [scene.links[name].entity.per_scene_id for name in part.links]
         np.testing.assert_array_equal(s["movable_image"] == part.part_id,
                                       np.isin(frame["entity"], ids))
     for handle in model.holdable_parts:
-        ids = [fixture_scene.links[name].entity.per_scene_id for name in handle.links]
+        ids = [scene.links[name].entity.per_scene_id for name in handle.links]
         assert (s["holdable_image"][np.isin(frame["entity"], ids)] == handle.part_id).all()
 
 
-def test_points_normals_and_pixels_agree(fixture_view):
-    _, _, s = fixture_view
+def test_points_normals_and_pixels_agree(scene_view):
+    _, _, _, s = scene_view
     v, u = s["pixels"].T
     np.testing.assert_allclose(project_points(s["points"].astype(np.float64), s["intrinsics"]),
                                np.c_[u, v], atol=2e-3)
@@ -66,37 +104,42 @@ def test_points_normals_and_pixels_agree(fixture_view):
     np.testing.assert_array_equal(s["colors"], s["rgb"][v, u])
 
 
-def test_flow_moves_points_onto_the_part_in_a_render_of_the_opened_state(fixture_scene,
-                                                                         fixture_view):
-    qpos, T, s = fixture_view
+def test_flow_moves_points_onto_the_part_in_a_render_of_the_opened_state(scene_view):
+    scene, qpos, T, s = scene_view
     K = s["intrinsics"].astype(np.float64)
-    for i, part in enumerate(fixture_scene.model.movable_parts):
+    for i, part in enumerate(scene.model.movable_parts):
+        if s["visible_points"][i] < 50:
+            continue
         opened = qpos.copy()
         opened[i] += s["open_sign"][i] * s["flow_delta"][i]
-        fixture_scene.set_qpos(opened)
-        frame = fixture_scene.render(T)
-        fixture_scene.set_qpos(qpos)
-        movable_after, _ = fixture_scene.part_images(frame["entity"])
+        scene.set_qpos(opened)
+        frame = scene.render(T)
+        scene.set_qpos(qpos)
+        movable_after, _ = scene.part_images(frame["entity"])
         on_part = s["movable"] == part.part_id
         moved = s["points"][on_part] + s["flows"][i][on_part]
         uv = np.rint(project_points(moved.astype(np.float64), K)).astype(int)
         inside = (uv[:, 0] >= 0) & (uv[:, 0] < 320) & (uv[:, 1] >= 0) & (uv[:, 1] < 240)
         uv, moved = uv[inside], moved[inside]
+        rendered = frame["depth"][uv[:, 1], uv[:, 0]]
+        seen = ~((rendered > 0) & (rendered < moved[:, 2] - 0.01))  # not hidden by another part
         hit = movable_after[uv[:, 1], uv[:, 0]] == part.part_id
-        assert hit.mean() > 0.97, (part.joint_name, hit.mean())
+        assert seen.mean() > 0.8
+        assert hit[seen].mean() > 0.97, (part.joint_name, hit[seen].mean())
+        hit &= seen
         depth_err = np.abs(frame["depth"][uv[:, 1], uv[:, 0]] - moved[:, 2])[hit]
         assert np.median(depth_err) < 3e-3  # a few mm at ~2.5 m: pixel-scale
         # zero flow on every point that is not on the moving links
         assert np.abs(s["flows"][i][s["movable"] != part.part_id]).max() == 0.0
         # the recorded joint (axis, origin, sign, delta in camera frame) reproduces the flow
-        T_joint = joint_transform("revolute", s["joint_axis"][i].astype(np.float64),
+        T_joint = joint_transform(part.joint_type, s["joint_axis"][i].astype(np.float64),
                                   s["joint_origin"][i].astype(np.float64),
                                   float(s["open_sign"][i]) * float(s["flow_delta"][i]))
         p = s["points"][on_part].astype(np.float64)
         np.testing.assert_allclose(s["flows"][i][on_part], apply_transform(T_joint, p) - p,
                                    atol=2e-6)
         # and its instantaneous direction agrees with the flow to half the perturbation
-        d = joint_direction("revolute", s["joint_axis"][i], s["joint_origin"][i], p,
+        d = joint_direction(part.joint_type, s["joint_axis"][i], s["joint_origin"][i], p,
                             float(s["open_sign"][i]))
         f = s["flows"][i][on_part]
         cos = (d * f).sum(1) / np.linalg.norm(f, axis=1)
