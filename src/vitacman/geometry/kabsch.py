@@ -4,16 +4,18 @@ Solved with Horn's quaternion formulation: the optimal rotation is the eigenvect
 largest eigenvalue of a symmetric 4x4 matrix N built from the cross-covariance. The eigenvalue
 is found by Newton's method on N's characteristic polynomial, started above the largest root so
 that it converges monotonically onto it (as in the QCP algorithm), and the eigenvector is read
-off the adjugate of (N - lambda I). Every step is a handful of tensor operations over the whole
-batch, with no per-element LAPACK call, so thousands of small fits (one per point of a part)
-take milliseconds. The result is always a proper rotation (det = +1): never a reflection.
+off the adjugate of (N - lambda I). Every step is a handful of array operations over the whole batch,
+with no per-element LAPACK call, so thousands of small fits (one per point of a part) take
+milliseconds: the moments are torch batched products (on the input's device), the per-element
+algebra is float64 numpy (much cheaper per operation than torch on (B,) vectors). The result is
+always a proper rotation (det = +1): never a reflection. Not differentiable.
 """
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
+import numpy as np
 import torch
 
 from vitacman.geometry._backend import as_tensor, float_dtype, numpy_io
@@ -66,53 +68,43 @@ _QUAT = [
 ]
 
 
-@functools.cache
-def _constants(dtype: torch.dtype) -> dict[str, torch.Tensor]:
-    """The tables above as tensors, built once per dtype."""
-
-    def linear_map(rows: list[dict[int, int]], n_in: int) -> torch.Tensor:
-        out = torch.zeros(len(rows), n_in, dtype=dtype)
-        for r, terms in enumerate(rows):
-            for c, v in terms.items():
-                out[r, c] = v
-        return out
-
-    return {
-        "horn": linear_map(_HORN, 9),
-        "quat": linear_map(_QUAT, 16),
-        "pair_i": torch.tensor([p[0] for p in _PAIRS]),
-        "pair_j": torch.tensor([p[1] for p in _PAIRS]),
-        "det_sign": torch.tensor(_DET_SIGN, dtype=dtype)[:, None],
-        "adj_sign": torch.tensor([[t[0] for t in row] for row in _ADJ], dtype=dtype)[..., None],
-        "adj_entry": torch.tensor([[t[1] for t in row] for row in _ADJ]),
-        "adj_minor": torch.tensor([[t[2] for t in row] for row in _ADJ]),
-        "diagonal": torch.tensor([1.0 if i % 5 == 0 else 0.0 for i in range(16)],
-                                 dtype=dtype)[:, None],
-        "eye3": torch.eye(3, dtype=dtype),
-    }
+def _linear_map(rows: list[dict[int, int]], n_in: int) -> np.ndarray:
+    out = np.zeros((len(rows), n_in))
+    for r, terms in enumerate(rows):
+        for c, v in terms.items():
+            out[r, c] = v
+    return out
 
 
-def _minors2(a: torch.Tensor) -> torch.Tensor:
+_HORN_MAP = _linear_map(_HORN, 9)
+_QUAT_MAP = _linear_map(_QUAT, 16)
+_PAIR_I = np.array([p[0] for p in _PAIRS])
+_PAIR_J = np.array([p[1] for p in _PAIRS])
+_DET_SIGN_COL = np.array(_DET_SIGN)[:, None]
+_ADJ_SIGN = np.array([[t[0] for t in row] for row in _ADJ], dtype=float)[..., None]
+_ADJ_ENTRY = np.array([[t[1] for t in row] for row in _ADJ])
+_ADJ_MINOR = np.array([[t[2] for t in row] for row in _ADJ])
+_DIAGONAL = np.array([1.0 if i % 5 == 0 else 0.0 for i in range(16)])[:, None]
+
+
+def _minors2(a: np.ndarray) -> np.ndarray:
     """(16, B) entries of 4x4 matrices -> (12, B): the minors s_0..s_5 then c_0..c_5."""
-    const = _constants(a.dtype)
     a = a.reshape(4, 4, -1)
-    i, j = const["pair_i"], const["pair_j"]
-    s = a[0, i] * a[1, j] - a[1, i] * a[0, j]
-    c = a[2, i] * a[3, j] - a[3, i] * a[2, j]
-    return torch.cat([s, c])
+    s = a[0, _PAIR_I] * a[1, _PAIR_J] - a[1, _PAIR_I] * a[0, _PAIR_J]
+    c = a[2, _PAIR_I] * a[3, _PAIR_J] - a[3, _PAIR_I] * a[2, _PAIR_J]
+    return np.concatenate([s, c])
 
 
-def _det4(a: torch.Tensor) -> torch.Tensor:
+def _det4(a: np.ndarray) -> np.ndarray:
     """Determinants (B,) of 4x4 matrices given as (16, B) entries (row-major)."""
     minors = _minors2(a)
-    return (_constants(a.dtype)["det_sign"] * minors[:6] * minors[6:].flip(0)).sum(0)
+    return (_DET_SIGN_COL * minors[:6] * minors[6:][::-1]).sum(0)
 
 
-def _adjugate4(a: torch.Tensor) -> torch.Tensor:
+def _adjugate4(a: np.ndarray) -> np.ndarray:
     """(16, B) entries of 4x4 matrices (row-major) -> (16, B) entries of their adjugates."""
-    const = _constants(a.dtype)
     minors = _minors2(a)
-    return (const["adj_sign"] * a[const["adj_entry"]] * minors[const["adj_minor"]]).sum(1)
+    return (_ADJ_SIGN * a[_ADJ_ENTRY] * minors[_ADJ_MINOR]).sum(1)
 
 
 def _check(src, other, weights, name: str):
@@ -147,14 +139,19 @@ def kabsch_flow(src, flow, weights=None) -> KabschResult:
 
 
 def _fit(src: torch.Tensor, disp: torch.Tensor, w: torch.Tensor | None) -> KabschResult:
-    """Kabsch of (src, src + disp): src, disp (..., K, 3), w (..., K) or None (uniform)."""
-    batch, k, dtype = src.shape[:-2], src.shape[-2], src.dtype
-    n = int(torch.tensor(batch).prod()) if batch else 1
+    """Kabsch of (src, src + disp): src, disp (..., K, 3), w (..., K) or None (uniform).
+
+    The moments are batched matrix products in torch; the per-element algebra that follows
+    runs in float64 numpy, whose per-operation cost is a fraction of torch's on (B,) vectors.
+    """
+    batch, k, dtype, device = src.shape[:-2], src.shape[-2], src.dtype, src.device
+    n = int(np.prod(batch)) if batch else 1
     if k == 0 or n == 0:
         eye = torch.eye(3, dtype=dtype).expand(*batch, 3, 3).clone()
         return KabschResult(eye, torch.zeros(*batch, 3, dtype=dtype),
                             torch.zeros(batch, dtype=torch.bool))
-    src, disp = src.reshape(n, k, 3), disp.reshape(n, k, 3)
+    src = src.detach().reshape(n, k, 3).double()
+    disp = disp.detach().reshape(n, k, 3).double()
     # Moments of z = [src - src_0, disp] in one batched product; the per-element reference
     # point src_0 keeps the numbers at the scale of the point set, away from rounding trouble.
     ref = src[:, :1, :]
@@ -162,28 +159,40 @@ def _fit(src: torch.Tensor, disp: torch.Tensor, w: torch.Tensor | None) -> Kabsc
     if w is None:
         second = z.transpose(1, 2) @ z / k  # E[z z^T] (B, 6, 6)
         first = z.mean(1)  # E[z] (B, 6)
-        weights_ok = torch.ones(n, dtype=torch.bool)
+        weights_ok = np.ones(n, dtype=bool)
     else:
-        w = w.reshape(n, k)
+        w = w.detach().reshape(n, k).double()
         w_sum = w.sum(-1)
-        weights_ok = (w_sum > 0) & (w >= 0).all(-1)
+        weights_ok = ((w_sum > 0) & (w >= 0).all(-1)).cpu().numpy()
         w_norm = w / torch.where(w_sum > 0, w_sum, 1.0)[:, None]
         zw_t = z.transpose(1, 2) * w_norm[:, None, :]
         second = zw_t @ z
         first = zw_t.sum(-1)
-    # Entry-major layout: (6, 6, B) and (6, B). NaN and inf in an element's input reach these.
-    second = second.permute(1, 2, 0).contiguous()
-    first = first.T.contiguous()
-    finite = weights_ok & torch.isfinite(second).all(0).all(0) & torch.isfinite(first).all(0)
-    if not bool(finite.all()):
-        second = torch.where(finite, second, 0.0)
-        first = torch.where(finite, first, 0.0)
+    R, t, valid = _solve(second.reshape(n, 36).T.cpu().numpy(), first.T.cpu().numpy(),
+                         weights_ok, ref[:, 0, :].cpu().numpy())
+    return KabschResult(torch.from_numpy(R).to(device, dtype).reshape(*batch, 3, 3),
+                        torch.from_numpy(t).to(device, dtype).reshape(*batch, 3),
+                        torch.from_numpy(valid).to(device).reshape(batch))
+
+
+def _solve(second: np.ndarray, first: np.ndarray, weights_ok: np.ndarray,
+           ref: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """R (B, 3, 3), t (B, 3), valid (B,) from the moments E[z z^T] (36, B) and E[z] (6, B) of
+    z = [src - ref, disp], ref (B, 3)."""
+    n = second.shape[1]
+    second = np.ascontiguousarray(second).reshape(6, 6, n)
+    first = np.ascontiguousarray(first)
+    # NaN and inf anywhere in an element's input reach its moments.
+    finite = weights_ok & np.isfinite(second).all((0, 1)) & np.isfinite(first).all(0)
+    if not finite.all():
+        second = np.where(finite, second, 0.0)
+        first = np.where(finite, first, 0.0)
     mean_x, mean_q = first[:3], first[3:]
     # Covariance of src, and sum w x q^T about the centroids: their sum is the cross-covariance
     # M of (src, dst) (the centroid of q drops out since sum w (x - mean_x) = 0).
     cov = second[:3, :3] - mean_x[:, None] * mean_x[None, :]
     xq = second[:3, 3:] - mean_x[:, None] * mean_q[None, :]
-    q_var = second[3:, 3:].diagonal(dim1=0, dim2=1).sum(-1) - (mean_q * mean_q).sum(0)
+    q_var = np.trace(second[3:, 3:]) - (mean_q * mean_q).sum(0)
     M = (cov + xq).reshape(9, n)
 
     # Source spread: collinear (or coincident) points leave the rotation undetermined.
@@ -192,8 +201,7 @@ def _fit(src: torch.Tensor, disp: torch.Tensor, w: torch.Tensor | None) -> Kabsc
           - cov[0, 1] ** 2 - cov[0, 2] ** 2 - cov[1, 2] ** 2)
     spread = (tr_cov > 0) & (e2 > COLLINEAR_TOL * tr_cov**2)
 
-    const = _constants(dtype)
-    N = const["horn"] @ M  # (16, B)
+    N = _HORN_MAP @ M  # (16, B)
     # Characteristic polynomial of N: l^4 + c2 l^2 + c1 l + c0 (tr N = 0, tr N^2 = 4 |M|^2,
     # tr N^3 = 24 det M).
     m = M.reshape(3, 3, n)
@@ -207,30 +215,30 @@ def _fit(src: torch.Tensor, disp: torch.Tensor, w: torch.Tensor | None) -> Kabsc
     # Newton descends monotonically onto it; for near-rigid data it is a step or two away.
     tr_dst = tr_cov + 2.0 * (xq[0, 0] + xq[1, 1] + xq[2, 2]) + q_var
     scale = 0.5 * (tr_cov + tr_dst)
-    tiny = scale.clamp_min(1e-300)
-    lam = scale.clone()
+    tiny = np.maximum(scale, 1e-300)
+    lam = scale.copy()
     for _ in range(_NEWTON_STEPS):
         f = ((lam * lam + c2) * lam + c1) * lam + c0
         df = (4.0 * lam * lam + 2.0 * c2) * lam + c1
-        step = torch.where(df > 0, f / torch.where(df > 0, df, 1.0), 0.0)
-        lam = lam - step
-        if bool((step.abs() <= 1e-12 * tiny).all()):  # quadratic: the next step is ~1e-24
+        step = np.divide(f, df, out=np.zeros_like(f), where=df > 0)
+        lam -= step
+        if (np.abs(step) <= 1e-12 * tiny).all():  # quadratic: the next step is ~1e-24
             break
 
     # Eigenvector of lam: any non-zero column of adj(N - lam I); take the largest.
-    adj = _adjugate4(N - const["diagonal"] * lam).reshape(4, 4, n)  # (row, column, B)
-    col_sq = (adj * adj).sum(0).T.contiguous()  # (B, 4)
-    best = col_sq.argmax(1)
-    q = torch.take_along_dim(adj.permute(2, 0, 1), best[:, None, None], dim=2)[..., 0].T
-    q_norm = col_sq.gather(1, best[:, None])[:, 0].sqrt()
+    adj = _adjugate4(N - _DIAGONAL * lam).reshape(4, 4, n)  # (row, column, B)
+    col_sq = (adj * adj).sum(0)  # (4, B)
+    best = col_sq.argmax(0)
+    q = np.take_along_axis(adj, best[None, None, :], axis=1)[:, 0]  # (4, B)
+    q_norm = np.sqrt(np.take_along_axis(col_sq, best[None, :], axis=0)[0])
     unique = q_norm > AMBIGUOUS_TOL * tiny**3
-    q = q / torch.where(unique, q_norm, 1.0)
+    q = q / np.where(unique, q_norm, 1.0)
 
     valid = finite & spread & unique
     qq = (q[:, None] * q[None, :]).reshape(16, n)
-    R = (const["quat"] @ qq).T.reshape(n, 3, 3)
-    R = torch.where(valid[:, None, None], R, const["eye3"])
-    c_src = ref[:, 0, :] + mean_x.T
-    t = c_src + mean_q.T - (R @ c_src[..., None])[..., 0]
-    t = torch.where(valid[:, None], t, 0.0)
-    return KabschResult(R.reshape(*batch, 3, 3), t.reshape(*batch, 3), valid.reshape(batch))
+    R = (_QUAT_MAP @ qq).T.reshape(n, 3, 3)
+    R = np.where(valid[:, None, None], R, np.eye(3))
+    c_src = ref + mean_x.T
+    t = c_src + mean_q.T - np.einsum("bij,bj->bi", R, c_src)
+    t = np.where(valid[:, None], t, 0.0)
+    return R, t, valid
