@@ -1,0 +1,92 @@
+"""The Vi-TacMan displacement-flow network: PointNet++ (MSG) segmentation layout, per-point
+3-vector head.
+
+Input: the scene's points (B, N, 3) in the camera frame, centred at their mean inside
+`forward`; features per point from `in_features`: "mask" (the movable mask, 1 channel) and
+"normals" (normals x mask, 3 channels). Output: flow (B, N, 3), metres in the input frame.
+
+Module names (`sa1`..`sa4`, `fp4`..`fp1`, `mlp_out`) follow the published model, so a released
+state dict (`{"model": state_dict}`) loads into the same sizes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import torch
+from torch import nn
+
+from vitacman.models.pointnet2 import FeaturePropagation, SetAbstractionMSG
+
+FEATURE_CHANNELS = {"mask": 1, "normals": 3}
+
+# The published sizes (conf/model/flownet.yaml): 4 MSG levels of N/4, N/16, N/64, N/256.
+PAPER_SA = (
+    {"npoint_ratio": 4, "radii": (0.05, 0.1), "nsamples": (16, 32),
+     "mlps": ((16, 16, 32), (32, 32, 64))},
+    {"npoint_ratio": 4, "radii": (0.1, 0.2), "nsamples": (16, 32),
+     "mlps": ((64, 64, 128), (64, 96, 128))},
+    {"npoint_ratio": 4, "radii": (0.2, 0.4), "nsamples": (16, 32),
+     "mlps": ((128, 196, 256), (128, 196, 256))},
+    {"npoint_ratio": 4, "radii": (0.4, 0.8), "nsamples": (16, 32),
+     "mlps": ((256, 256, 512), (256, 384, 512))},
+)
+PAPER_FP = ((128, 128), (256, 256), (512, 512), (512, 512))  # output widths of fp1..fp4
+PAPER_HEAD = (128,)
+
+
+class FlowNet(nn.Module):
+    def __init__(self, in_features: Sequence[str] = ("mask", "normals"),
+                 sa: Sequence[Mapping] = PAPER_SA, fp: Sequence[Sequence[int]] = PAPER_FP,
+                 head: Sequence[int] = PAPER_HEAD, dropout: float = 0.5):
+        super().__init__()
+        unknown = set(in_features) - set(FEATURE_CHANNELS)
+        if unknown or len(sa) != 4 or len(fp) != 4:
+            raise ValueError(
+                f"FlowNet: in_features from {sorted(FEATURE_CHANNELS)} (got {list(in_features)}),"
+                f" 4 sa and 4 fp levels (got {len(sa)}, {len(fp)})")
+        self.in_features = tuple(in_features)
+        c_in = sum(FEATURE_CHANNELS[f] for f in self.in_features)
+        channels = [c_in]
+        for i, level in enumerate(sa, start=1):
+            module = SetAbstractionMSG(level["npoint_ratio"], level["radii"], level["nsamples"],
+                                       channels[-1], level["mlps"])
+            self.add_module(f"sa{i}", module)
+            channels.append(module.out_channels)
+        c_up = channels[4]
+        for i in (4, 3, 2, 1):  # fp4 merges sa4 into sa3's level, ..., fp1 onto the input
+            module = FeaturePropagation([c_up + channels[i - 1], *fp[i - 1]])
+            self.add_module(f"fp{i}", module)
+            c_up = module.out_channels
+        widths = [c_up, *head]
+        layers: list[nn.Module] = []
+        for a, b in zip(widths[:-1], widths[1:], strict=True):
+            layers += [nn.Conv1d(a, b, 1, bias=False), nn.BatchNorm1d(b), nn.ReLU(inplace=True)]
+        self.mlp_out = nn.Sequential(*layers, nn.Dropout(dropout), nn.Conv1d(widths[-1], 3, 1))
+
+    def features(self, normals: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """Per-point input features (B, C, N) from normals (B, N, 3) and mask (B, N)."""
+        m = mask.to(normals.dtype)[..., None]
+        parts = {"mask": m, "normals": normals * m}
+        return torch.cat([parts[f] for f in self.in_features], dim=-1).transpose(1, 2)
+
+    def forward(self, points: torch.Tensor, normals: torch.Tensor,
+                mask: torch.Tensor) -> torch.Tensor:
+        """points, normals (B, N, 3), mask (B, N) -> flow (B, N, 3)."""
+        xyz = [points - points.mean(dim=1, keepdim=True)]
+        feats = [self.features(normals, mask)]
+        for i in range(1, 5):
+            x, f = getattr(self, f"sa{i}")(xyz[-1], feats[-1])
+            xyz.append(x)
+            feats.append(f)
+        h = feats[4]
+        for i in (4, 3, 2, 1):
+            h = getattr(self, f"fp{i}")(xyz[i - 1], xyz[i], feats[i - 1], h)
+        return self.mlp_out(h).transpose(1, 2)
+
+
+def build_flownet(cfg: Mapping) -> FlowNet:
+    """A FlowNet from a model config's `net` node (plain dict)."""
+    return FlowNet(in_features=cfg.get("in_features", ("mask", "normals")),
+                   sa=cfg.get("sa", PAPER_SA), fp=cfg.get("fp", PAPER_FP),
+                   head=cfg.get("head", PAPER_HEAD), dropout=cfg.get("dropout", 0.5))

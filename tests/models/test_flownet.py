@@ -1,0 +1,78 @@
+"""The flow networks: output shape, the published layout and its module names, features."""
+
+import pytest
+import torch
+from tests.models.conftest import TINY_NET
+
+from vitacman.models.flowbot3d import FlowBot3DNet
+from vitacman.models.flownet import FlowNet, build_flownet
+from vitacman.models.lightning import build_net
+
+
+def cloud(B=2, N=512):
+    g = torch.Generator().manual_seed(0)
+    return (torch.randn(B, N, 3, generator=g) * 0.3 + torch.tensor([0, 0, 1.2]),
+            torch.nn.functional.normalize(torch.randn(B, N, 3, generator=g), dim=-1),
+            (torch.rand(B, N, generator=g) > 0.6).float())
+
+
+@pytest.mark.parametrize("features", [["mask", "normals"], ["mask"]])
+def test_output_shape_and_input_channels(features):
+    net = build_flownet({**TINY_NET, "in_features": features})
+    points, normals, mask = cloud()
+    assert net(points, normals, mask).shape == (2, 512, 3)
+    assert net.features(normals, mask).shape == (2, 1 + 3 * ("normals" in features), 512)
+
+
+def test_published_layout_module_names_and_centroids():
+    net = FlowNet()
+    top = {name for name, _ in net.named_children()}
+    assert top == {"sa1", "sa2", "sa3", "sa4", "fp4", "fp3", "fp2", "fp1", "mlp_out"}
+    assert [net.sa1.radii, net.sa2.radii, net.sa3.radii, net.sa4.radii] == [
+        [0.05, 0.1], [0.1, 0.2], [0.2, 0.4], [0.4, 0.8]]
+    assert net.sa1.nsamples == [16, 32] and net.sa1.mlps[0][0].in_channels == 4 + 3
+    assert net.mlp_out[-1].out_channels == 3
+
+
+def test_centroid_counts_are_n_over_4_16_64_256():
+    net = build_flownet(TINY_NET)
+    xyz, feats, sizes = torch.rand(1, 8192, 3), torch.zeros(1, 4, 8192), []
+    for i in range(1, 5):
+        xyz, feats = getattr(net, f"sa{i}")(xyz, feats)
+        sizes.append(xyz.shape[1])
+    assert sizes == [2048, 512, 128, 32]
+    assert net.mlp_out[-1].out_channels == 3
+
+
+def test_translation_invariance_from_centring():
+    net = build_flownet(TINY_NET).eval()
+    points, normals, mask = cloud()
+    with torch.no_grad():
+        a = net(points, normals, mask)
+        b = net(points + torch.tensor([0.3, -0.2, 0.5]), normals, mask)
+    torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
+
+
+def test_normals_matter_only_on_the_movable_mask():
+    net = build_flownet(TINY_NET).eval()
+    points, normals, mask = cloud()
+    other = torch.where(mask[..., None] > 0, normals, -normals)
+    with torch.no_grad():
+        torch.testing.assert_close(net(points, normals, mask), net(points, other, mask))
+
+
+def test_flowbot3d_net_and_kinds():
+    assert isinstance(build_net({"name": "fb", "kind": "flowbot3d", "net": TINY_NET}),
+                      FlowBot3DNet)
+    assert build_net({"name": "fb", "kind": "flowbot3d", "net": {}}).in_features == ("mask",)
+    with pytest.raises(ValueError, match="unknown kind"):
+        build_net({"name": "x", "kind": "nope", "net": {}})
+
+
+def test_released_style_state_dict_loads_weights_only(tmp_path):
+    net = build_flownet(TINY_NET)
+    torch.save({"model": net.state_dict()}, tmp_path / "released.pt")
+    state = torch.load(tmp_path / "released.pt", weights_only=True)["model"]
+    fresh = build_flownet(TINY_NET)
+    fresh.load_state_dict(state)  # strict: every name matches
+    assert any(k.startswith("sa1.") for k in state) and any(k.startswith("mlp_out.") for k in state)
