@@ -1,0 +1,13 @@
+# One sample = one rendered view and one of its movable parts, a fixed-size random subset of
+# the view's points. Train/val come from the dataset manifest's splits (test is held out).
+_target_: vitacman.data.datamodule.FlowDataModule
+dataset: ${paths.data_dir}/datasets/smoke_procedural_seed0   # a vitacman-build root (or its manifest.json)
+num_points: 8192
+batch_size: 32
+num_workers: 4
+min_part_points: 50        # parts with fewer stored points in a view are not samples
+seed: ${seed}
+augment:                   # training only; points, normals, flow and joint rotate together
+  rotate_deg: 30.0         # uniform rotation in +-rotate_deg about the camera's vertical (y) axis
+  jitter_sigma: 0.002      # m, Gaussian noise on the points
+  jitter_clip: 0.01        # m
