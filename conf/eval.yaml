@@ -3,7 +3,7 @@ defaults:
   - paths: default
   - hydra: default
   - logger: none
-  - method: vitacman
+  - eval: direction
   - _self_
   - experiment: null
 

@@ -17,7 +17,7 @@ from vitacman.config import CONF_DIR
 def main(cfg: DictConfig) -> None:
     out = Path(HydraConfig.get().runtime.output_dir)
     (out / "job.json").write_text(json.dumps({"seed": cfg.seed, "task": cfg.task_name,
-                                              "method": cfg.method.name}))
+                                              "split": cfg.eval.split}))
 
 
 if __name__ == "__main__":

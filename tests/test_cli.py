@@ -12,7 +12,6 @@ APP = Path(__file__).parent / "hydra_app.py"
 
 NOT_YET = {
     "vitacman-train": "training",
-    "vitacman-eval": "evaluation",
     "vitacman-infer": "real RGB-D inference",
     "vitacman-demo": "the end-to-end demo",
 }
@@ -31,7 +30,7 @@ def test_unfinished_entry_points_exit_cleanly(entry_point, tmp_path):
 
 
 def test_entry_point_help_and_bad_override(tmp_path):
-    shown = run(BIN / "vitacman-train", "--cfg", "job", "trainer=ddp")
+    shown = run(BIN / "vitacman-train", "--cfg", "job", "trainer=ddp")  # composes, runs nothing
     assert shown.returncode == 0 and "strategy: ddp" in shown.stdout
     bad = run(BIN / "vitacman-train", "trainer=nonexistent")
     assert bad.returncode == 1 and "nonexistent" in bad.stderr
@@ -41,14 +40,14 @@ def test_single_run_directory(tmp_path):
     done = run(sys.executable, APP, f"paths.output_dir={tmp_path}", "seed=7")
     assert done.returncode == 0, done.stderr
     (job,) = (tmp_path / "eval" / "runs").glob("*/job.json")
-    assert json.loads(job.read_text()) == {"seed": 7, "task": "eval", "method": "vitacman"}
+    assert json.loads(job.read_text()) == {"seed": 7, "task": "eval", "split": "test"}
 
 
 @pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_local"])
 def test_multirun_sweeps_with_each_local_launcher(tmp_path, launcher):
     done = run(sys.executable, APP, "-m", f"hydra/launcher={launcher}",
-               f"paths.output_dir={tmp_path}", "seed=0,1", "method=vitacman,normal_only")
+               f"paths.output_dir={tmp_path}", "seed=0,1", "eval.split=val,test")
     assert done.returncode == 0, done.stderr
     jobs = sorted((tmp_path / "eval" / "multirun").glob("*/*/job.json"))
-    got = sorted((j["seed"], j["method"]) for j in (json.loads(p.read_text()) for p in jobs))
-    assert got == [(0, "normal_only"), (0, "vitacman"), (1, "normal_only"), (1, "vitacman")]
+    got = sorted((j["seed"], j["split"]) for j in (json.loads(p.read_text()) for p in jobs))
+    assert got == [(0, "test"), (0, "val"), (1, "test"), (1, "val")]

@@ -56,5 +56,5 @@ def test_experiment_files_are_global_packages():
     for path in sorted((CONF_DIR / "experiment").glob("*.yaml")):
         assert path.read_text().startswith("# @package _global_"), path.name
     cfg = compose("eval", ["experiment=realtime_direction"])
-    assert cfg.method.estimator.max_samples == 1024
-    assert cfg.method.name == "vitacman"
+    assert cfg.eval.methods.vitacman.estimator.max_samples == 1024
+    assert compose("eval").eval.methods.vitacman.estimator.max_samples is None

@@ -17,5 +17,5 @@ light_intensity: [0.5, 1.2]
 randomize_materials: true
 max_points: 8192
 min_visible_points: 100
-flow_delta_revolute: 0.05   # rad
+flow_delta_revolute: 0.02   # rad: the oracle's chord-vs-tangent gap is half of it
 flow_delta_prismatic: 0.02  # m

@@ -3,5 +3,6 @@ defaults:
   - vitacman
 
 name: oracle
+flow_source: ground_truth
 estimator:
   _target_: vitacman.direction.OracleEstimator

@@ -1,6 +1,8 @@
 # Vi-TacMan: predicted flow -> local Kabsch fits (one per movable point) -> directions at the
 # grasp point -> vMF fit -> Fréchet mean.
 name: vitacman
+flow_source: network      # network | ground_truth | null
+checkpoint: null          # the trained flow net (vitacman-train model=flownet)
 estimator:
   _target_: vitacman.direction.VitacmanEstimator
   k: 16                    # neighbours per local fit

@@ -7,6 +7,7 @@ Each entry point is a `@hydra.main` over its own primary config in `conf/` (`ass
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
@@ -82,13 +83,51 @@ def build(cfg: DictConfig) -> None:
 @hydra.main(config_name="train", **_MAIN)
 def train(cfg: DictConfig) -> None:
     """Train the flow net, its ablation, FlowBot3D or the detector."""
-    _not_yet("vitacman-train", "training (PointNet++ flow net, detector)")
+    from vitacman.models.train import run_training
+
+    try:
+        result = run_training(cfg)
+    except (FileNotFoundError, ValueError) as err:  # missing/empty dataset, format, checkpoint
+        _fail("vitacman-train", err)
+    score = ("" if result.best_score is None
+             else f" ({cfg.checkpoint.monitor} {result.best_score:.4g})")
+    print(f"vitacman-train: {cfg.model.name} trained; best checkpoint {result.best}{score}")
+    print(f"  last (resume with ckpt_path=...): {result.last}")
+    print(f"  weights: {result.weights}; config: {result.checkpoint_dir / 'config.yaml'}")
 
 
 @hydra.main(config_name="eval", **_MAIN)
 def evaluate(cfg: DictConfig) -> None:
     """Evaluate direction estimators, the detector or tactile rollouts."""
-    _not_yet("vitacman-eval", "evaluation (direction table, detection mAP, rollouts)")
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    if cfg.eval.name != "direction":
+        _not_yet("vitacman-eval", f"eval={cfg.eval.name}")
+    from vitacman.eval import direction
+    from vitacman.eval.methods import build_methods
+
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    methods_cfg = OmegaConf.to_container(cfg.eval.methods, resolve=True)
+    try:
+        methods, skipped = build_methods(methods_cfg)
+        dataset = direction.open_split(Path(cfg.eval.dataset), cfg.eval.split)
+    except (FileNotFoundError, ValueError) as err:
+        _fail("vitacman-eval", err)
+    names = [m.name for m in methods]
+    reference = cfg.eval.reference if cfg.eval.reference in names else None
+    records, seconds = direction.run_methods(dataset, methods, cfg.eval.min_points,
+                                             bool(cfg.eval.progress))
+    results = {**direction.analyse(records, names, reference),
+               "seconds": seconds, "parts": len(records)}
+    paths = direction.write_outputs(out_dir, records, results, names, skipped)
+    for logger in (instantiate(c) for c in cfg.logger.values()):
+        logger.log_metrics(direction.metrics_for_logger(results))
+        logger.save()
+    print((out_dir / "table.md").read_text())
+    print(f"vitacman-eval: {len(records)} parts; outputs in {out_dir}: "
+          + ", ".join(p.name for p in paths.values()))
 
 
 @hydra.main(config_name="infer", **_MAIN)

@@ -169,9 +169,9 @@ def test_bad_input_errors_and_invalid_results(rng):
 
 @pytest.mark.parametrize("method", ["vitacman", "oracle", "normal_only", "flowbot3d"])
 def test_method_configs_build_working_estimators(rng, method):
-    cfg = compose("eval", [f"method={method}"])
-    estimator = instantiate(cfg.method.estimator)
-    assert estimator.name == cfg.method.name == method
+    cfg = compose("eval").eval.methods[method]
+    estimator = instantiate(cfg.estimator)
+    assert estimator.name == cfg.name == method
     assert type(estimator) is type(build_estimator(method))
     points, normals, movable, holdable = door_scene(rng, n_side=20)
     T = joint_transform("revolute", [0, 1.0, 0], [-0.25, 0, 1.2], 0.05)

@@ -51,7 +51,7 @@ class BuildSettings:
     randomize_materials: bool = True
     max_points: int = 16384
     min_visible_points: int = 200
-    flow_delta_revolute: float = 0.05
+    flow_delta_revolute: float = 0.02
     flow_delta_prismatic: float = 0.02
     render: dict = field(default_factory=dict)
 

@@ -26,7 +26,7 @@ class ViewSettings:
 
     max_points: int = 16384
     min_visible_points: int = 200
-    flow_delta_revolute: float = 0.05
+    flow_delta_revolute: float = 0.02
     flow_delta_prismatic: float = 0.02
     edge_threshold: float = 0.05
 

@@ -1,0 +1,54 @@
+"""Methods of the direction benchmark from their configs (`conf/method/`): an estimator and
+the flow it is fed (ground truth, none, or a trained network's prediction)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from hydra.utils import instantiate
+
+from vitacman.eval.direction import Method, MethodUnavailable, ground_truth_flow, no_flow
+
+# The paper's column order, then the estimator's own upper bound.
+ORDER = ("flowbot3d", "normal_only", "no_normal", "vitacman", "oracle")
+
+
+def network_flow(checkpoint: str):
+    """The flow predicted by a trained checkpoint (the flow-net issue provides the loader)."""
+    try:
+        from vitacman.models import load_flow_predictor
+    except ImportError as err:
+        raise MethodUnavailable("trained flow networks are not available in this version "
+                                "(vitacman.models.load_flow_predictor)") from err
+    return load_flow_predictor(checkpoint)
+
+
+def build_method(name: str, cfg: Mapping) -> Method:
+    """One method; MethodUnavailable when it needs a checkpoint it was not given."""
+    source = cfg.get("flow_source")
+    if source == "ground_truth":
+        flow = ground_truth_flow
+    elif source is None:
+        flow = no_flow
+    elif source == "network":
+        if not cfg.get("checkpoint"):
+            raise MethodUnavailable(
+                f"no checkpoint: train its network with vitacman-train and pass "
+                f"eval.methods.{name}.checkpoint=/path/to/last.ckpt")
+        flow = network_flow(cfg["checkpoint"])
+    else:
+        raise ValueError(f"method {name}: flow_source must be network, ground_truth or null, "
+                         f"got {source!r}")
+    return Method(name, instantiate(cfg["estimator"]), flow)
+
+
+def build_methods(methods: Mapping[str, Mapping]) -> tuple[list[Method], dict[str, str]]:
+    """The runnable methods in the paper's order, and {name: reason} for the others."""
+    names = [n for n in ORDER if n in methods] + [n for n in methods if n not in ORDER]
+    built, skipped = [], {}
+    for name in names:
+        try:
+            built.append(build_method(name, methods[name]))
+        except MethodUnavailable as err:
+            skipped[name] = str(err)
+    return built, skipped

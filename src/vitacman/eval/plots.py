@@ -1,0 +1,57 @@
+"""Violin plot of per-sample angle errors, as in the paper's direction figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from vitacman.eval.stats import stars  # noqa: E402
+
+
+def violin_plot(errors: dict[str, np.ndarray], reference: str | None, p_values: dict[str, float],
+                path: Path, title: str = "") -> Path:
+    """One violin per method (KDE outline, white median dot, thick IQR bar, whiskers to
+    1.5 IQR beyond the quartiles) and significance stars of `reference` against each other
+    method (p_values: method -> one-sided p). Written to a temporary name, then renamed."""
+    names = [m for m in errors if len(errors[m])]
+    data = [np.asarray(errors[m], float) for m in names]
+    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(names), 4.2))
+    if data:
+        parts = ax.violinplot(data, showextrema=False, widths=0.8)
+        for body in parts["bodies"]:
+            body.set_facecolor("#7aa6c2")
+            body.set_edgecolor("#2f4f63")
+            body.set_alpha(0.85)
+        for i, e in enumerate(data, start=1):
+            q25, q50, q75 = np.percentile(e, [25, 50, 75])
+            iqr = q75 - q25
+            lo = e[e >= q25 - 1.5 * iqr].min()
+            hi = e[e <= q75 + 1.5 * iqr].max()
+            ax.vlines(i, lo, hi, color="#1b1b1b", lw=1.2)
+            ax.vlines(i, q25, q75, color="#1b1b1b", lw=6)
+            ax.scatter([i], [q50], color="white", s=22, zorder=3, edgecolors="#1b1b1b")
+        top = max(float(np.percentile(e, 99)) for e in data)
+        if reference in names:
+            r = names.index(reference) + 1
+            for k, m in enumerate(n for n in names if n != reference):
+                j = names.index(m) + 1
+                y = top * (1.05 + 0.09 * k)
+                ax.plot([j, j, r, r], [y, y * 1.02, y * 1.02, y], color="#1b1b1b", lw=0.8)
+                ax.text((j + r) / 2, y * 1.025, stars(p_values.get(m)), ha="center",
+                        va="bottom", fontsize=9)
+    ax.set_xticks(range(1, len(names) + 1), names, rotation=15)
+    ax.set_ylabel("angle error (deg)")
+    ax.set_ylim(bottom=0)
+    ax.set_title(title)
+    fig.tight_layout()
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=150)
+    plt.close(fig)
+    tmp.replace(path)
+    return path

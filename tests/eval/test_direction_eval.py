@@ -1,0 +1,137 @@
+"""The direction benchmark: statistics against scipy, known errors, failures, outputs."""
+
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+from scipy import stats
+
+from vitacman.direction import DirectionEstimate, NormalOnlyEstimator, OracleEstimator
+from vitacman.eval import direction as ev
+from vitacman.eval.methods import build_methods
+from vitacman.eval.stats import paired_test, stars, summarize
+from vitacman.geometry import axis_angle_to_matrix
+
+sim = pytest.importorskip("vitacman.sim")
+
+
+def test_statistics_equal_scipy_and_hand_computation():
+    ours = np.array([3.0, 5.5, 2.0, 8.0, 4.5, 6.0, 1.0, 7.5])
+    base = np.array([4.0, 7.0, 2.5, 9.5, 4.0, 8.5, 3.0, 9.0])
+    p = paired_test(ours, base)
+    d = ours - base
+    t = d.mean() / (d.std(ddof=1) / np.sqrt(len(d)))
+    assert p["t"] == pytest.approx(t)
+    assert p["p_t"] == pytest.approx(stats.t.cdf(t, len(d) - 1))
+    assert p["p_wilcoxon"] == pytest.approx(stats.wilcoxon(ours, base, alternative="less").pvalue)
+    half = stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d))
+    assert (p["ci_low_deg"], p["ci_high_deg"]) == pytest.approx((d.mean() - half, d.mean() + half))
+    s = summarize(ours)
+    assert s["mean_deg"] == pytest.approx(ours.mean()) and s["std_deg"] == pytest.approx(ours.std(ddof=1))
+    assert s["median_deg"] == pytest.approx(np.median(ours)) and s["under_10_deg"] == 1.0
+    assert [stars(x) for x in (1e-5, 5e-4, 5e-3, 0.03, 0.2)] == ["****", "***", "**", "*", "ns"]
+
+
+@pytest.fixture(scope="module")
+def test_split(tmp_path_factory):
+    """A built dataset of two held-out objects: a door (revolute) and a table (drawers)."""
+    from vitacman.assets.catalog import build_catalog
+    from vitacman.config import compose
+    from vitacman.data.builder import run_build
+
+    try:
+        sim.check_rendering()
+    except sim.RenderingUnavailable as err:
+        pytest.skip(str(err))
+    tmp = tmp_path_factory.mktemp("eval")
+    acfg = compose("assets", [f"assets.output_dir={tmp / 'assets'}", "assets.per_category=1",
+                              "assets.categories=[door,table]", "assets.progress=false"])
+    index = build_catalog(OmegaConf.to_container(acfg.assets, resolve=True),
+                          OmegaConf.to_container(acfg.split, resolve=True), 0).index_json
+    bcfg = compose("build", [f"dataset.root={tmp / 'ds'}", f"dataset.assets_index={index}",
+                             "dataset.n_shards=1", "dataset.views_per_object=3",
+                             "dataset.max_points=4096", "render.width=200", "render.height=150"])
+    manifest = run_build(OmegaConf.to_container(bcfg.dataset, resolve=True),
+                         OmegaConf.to_container(bcfg.render, resolve=True), 0, None, False)
+    assert manifest["counts"]["by_split"]["test"] == 6
+    return ev.open_split(tmp / "ds" / "manifest.json", "test")
+
+
+class Rotated:
+    """Wraps an estimator and turns its direction by a fixed angle about a perpendicular axis."""
+
+    name, flow_source = "rotated", "ground_truth"
+
+    def __init__(self, inner, angle_deg):
+        self.inner, self.angle = inner, np.radians(angle_deg)
+
+    def estimate(self, points, normals, movable_mask, flow, grasp_point):
+        d, info = self.inner.estimate(points, normals, movable_mask, flow, grasp_point)
+        axis = np.cross(d, [0.0, 0.0, 1.0] if abs(d[2]) < 0.9 else [1.0, 0.0, 0.0])
+        return DirectionEstimate(axis_angle_to_matrix(axis, self.angle) @ d, info)
+
+
+class AlwaysFails:
+    name, flow_source = "fails", None
+
+    def estimate(self, points, normals, movable_mask, flow, grasp_point):
+        return DirectionEstimate(np.zeros(3), {"valid": False, "reason": "deliberate"})
+
+
+def test_oracle_known_rotation_and_failures(test_split, tmp_path):
+    methods = [ev.Method("oracle", OracleEstimator(), ev.ground_truth_flow),
+               ev.Method("rotated", Rotated(OracleEstimator(), 25.0), ev.ground_truth_flow),
+               ev.Method("normal_only", NormalOnlyEstimator(), ev.no_flow),
+               ev.Method("fails", AlwaysFails(), ev.no_flow)]
+    records, seconds = ev.run_methods(test_split, methods, min_points=50, progress=False)
+    assert records and set(seconds) == {m.name for m in methods}
+    names = [m.name for m in methods]
+    results = ev.analyse(records, names, reference="oracle")
+    centroid = results["grasps"]["centroid"]["methods"]
+    # the ground-truth flow is the chord of a 0.02 rad opening: half of it from the tangent
+    assert centroid["oracle"]["n"] == len(records)
+    assert centroid["oracle"]["mean_deg"] < np.degrees(0.02) / 2 + 0.05
+    oracle = np.array([r["errors"][("centroid", "oracle")] for r in records])
+    rotated = np.array([r["errors"][("centroid", "rotated")] for r in records])
+    assert np.all(np.abs(rotated - 25.0) <= oracle + 1e-6)  # the triangle inequality's band
+    assert centroid["fails"]["failures"] == len(records) and centroid["fails"]["n"] == 0
+    assert centroid["fails"]["failure_reasons"] == {"deliberate": len(records)}
+    pair = results["grasps"]["centroid"]["pairs"]["oracle_vs_rotated"]
+    assert pair["n"] == len(records) and pair["p_t"] < 1e-3
+
+    paths = ev.write_outputs(tmp_path, records, results, names, {"flowbot3d": "no checkpoint"})
+    table = paths["table"].read_text()
+    assert "**" in table and "failed " + str(len(records)) in table and "no checkpoint" in table
+    image = mpimg.imread(paths["violin_centroid"])
+    assert image.shape[0] > 100 and image.std() > 0.01
+    rows = paths["per_sample"].read_text().splitlines()
+    assert len(rows) == len(records) + 1 and "failed: deliberate" in rows[1]
+
+
+def test_methods_from_config_and_the_cli(test_split, tmp_path):
+    import subprocess
+    import sys
+
+    from vitacman.config import compose
+
+    cfg = compose("eval")
+    methods, skipped = build_methods(OmegaConf.to_container(cfg.eval.methods, resolve=True))
+    assert [m.name for m in methods] == ["normal_only", "oracle"]
+    assert set(skipped) == {"flowbot3d", "no_normal", "vitacman"}
+    manifest = Path(test_split.shards[0]).parent.parent / "manifest.json"
+    done = subprocess.run([str(Path(sys.executable).parent / "vitacman-eval"),
+                           f"eval.dataset={manifest}", "eval.reference=oracle",
+                           f"paths.output_dir={tmp_path}", "eval.progress=false",
+                           "logger=csv"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    (run,) = (tmp_path / "eval" / "runs").iterdir()
+    for name in ("results.json", "per_sample.csv", "table.md", "violin.png", "violin_handle.png"):
+        assert (run / name).exists(), name
+    assert list(run.rglob("metrics.csv"))
+    missing = subprocess.run([str(Path(sys.executable).parent / "vitacman-eval"),
+                              f"eval.dataset={tmp_path / 'nope.json'}",
+                              f"paths.output_dir={tmp_path}"], capture_output=True, text=True)
+    assert missing.returncode == 1 and "vitacman-build" in missing.stderr
+    assert "Traceback" not in missing.stderr
