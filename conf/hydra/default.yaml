@@ -11,3 +11,7 @@ job:
   chdir: false
   env_set:
     WANDB_DIR: ${hydra:runtime.output_dir}
+callbacks:
+  # after a multirun of vitacman-eval: aggregate.json/.md over the jobs (seeds) in the sweep dir
+  aggregate_seeds:
+    _target_: vitacman.eval.aggregate.AggregateSeeds

@@ -135,3 +135,24 @@ def test_methods_from_config_and_the_cli(test_split, tmp_path):
                               f"paths.output_dir={tmp_path}"], capture_output=True, text=True)
     assert missing.returncode == 1 and "vitacman-build" in missing.stderr
     assert "Traceback" not in missing.stderr
+
+
+def test_seed_multirun_is_aggregated(test_split, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    manifest = Path(test_split.shards[0]).parent.parent / "manifest.json"
+    done = subprocess.run([str(Path(sys.executable).parent / "vitacman-eval"), "-m",
+                           "seed=0,1", f"eval.dataset={manifest}", "eval.reference=oracle",
+                           f"paths.output_dir={tmp_path}", "eval.progress=false",
+                           "eval.methods.oracle.estimator.max_samples=200"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    (sweep,) = (tmp_path / "eval" / "multirun").iterdir()
+    agg = json.loads((sweep / "aggregate.json").read_text())
+    oracle = agg["centroid"]["oracle"]
+    runs = [json.loads((sweep / str(i) / "results.json").read_text()) for i in (0, 1)]
+    means = [r["grasps"]["centroid"]["methods"]["oracle"]["mean_deg"] for r in runs]
+    assert oracle["runs"] == 2 and oracle["mean_of_means"] == pytest.approx(np.mean(means))
+    assert "oracle" in (sweep / "aggregate.md").read_text()

@@ -1,0 +1,23 @@
+# @package _global_
+# Minutes on 2 CPU cores: 1024-point clouds, a narrow network, a few epochs; the default for
+# tests and the demo.
+#   vitacman-train experiment=flownet_smoke datamodule.dataset=<a vitacman-build root>
+model:
+  net:
+    sa:
+      - {npoint_ratio: 4, radii: [0.05, 0.1], nsamples: [16, 32], mlps: [[16, 16], [16, 16]]}
+      - {npoint_ratio: 4, radii: [0.1, 0.2], nsamples: [16, 32], mlps: [[32, 32], [32, 32]]}
+      - {npoint_ratio: 4, radii: [0.2, 0.4], nsamples: [16, 32], mlps: [[64, 64], [64, 64]]}
+      - {npoint_ratio: 4, radii: [0.4, 0.8], nsamples: [16, 32], mlps: [[64, 64], [64, 64]]}
+    fp: [[32, 32], [64, 64], [64, 64], [64, 64]]
+    head: [32]
+    dropout: 0.0
+  metrics:
+    angle_samples: 8
+datamodule:
+  num_points: 1024
+  batch_size: 8
+  num_workers: 0
+trainer:
+  max_epochs: 10
+  log_every_n_steps: 1

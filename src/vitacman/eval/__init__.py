@@ -1,0 +1,1 @@
+"""Evaluation: the direction benchmark (runner, statistics, plots, tables, seed aggregation)."""
