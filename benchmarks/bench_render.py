@@ -14,19 +14,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from omegaconf import OmegaConf
 
-from vitacman.assets.catalog import build_catalog
+from _common import build_config, make_index
 from vitacman.assets.index import read_index
-from vitacman.config import compose
-
-
-def make_index(root: Path, categories: str, per_category: int) -> Path:
-    cfg = compose("assets", [f"assets.output_dir={root}", f"assets.per_category={per_category}",
-                             f"assets.categories={categories}", "assets.progress=false"])
-    result = build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
-                           OmegaConf.to_container(cfg.split, resolve=True), 0)
-    return Path(result.index_json)
 
 
 def time_views(index: Path, shader: str, spp: int, n: int) -> tuple[float, float]:
@@ -59,11 +49,9 @@ def _shard_job(args) -> None:
 
 
 def builder_views_per_second(index: Path, root: Path, workers: int, views: int) -> float:
-    cfg = compose("build", [f"dataset.root={root}", f"dataset.assets_index={index}",
-                            "dataset.n_shards=2", f"dataset.views_per_object={views}",
-                            "dataset.max_objects_per_split_category=null"])
-    dataset = OmegaConf.to_container(cfg.dataset, resolve=True)
-    render = OmegaConf.to_container(cfg.render, resolve=True)
+    dataset, render = build_config(index, root, "dataset.n_shards=2",
+                                   f"dataset.views_per_object={views}",
+                                   "dataset.max_objects_per_split_category=null")
     start = time.perf_counter()  # fresh processes: each pays SAPIEN's start-up, as a job does
     with mp.get_context("spawn").Pool(workers) as pool:
         pool.map(_shard_job, [(dataset, render, s) for s in range(2)])

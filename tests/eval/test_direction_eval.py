@@ -29,7 +29,8 @@ def test_statistics_equal_scipy_and_hand_computation():
     half = stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d))
     assert (p["ci_low_deg"], p["ci_high_deg"]) == pytest.approx((d.mean() - half, d.mean() + half))
     s = summarize(ours)
-    assert s["mean_deg"] == pytest.approx(ours.mean()) and s["std_deg"] == pytest.approx(ours.std(ddof=1))
+    assert s["mean_deg"] == pytest.approx(ours.mean())
+    assert s["std_deg"] == pytest.approx(ours.std(ddof=1))
     assert s["median_deg"] == pytest.approx(np.median(ours)) and s["under_10_deg"] == 1.0
     assert [stars(x) for x in (1e-5, 5e-4, 5e-3, 0.03, 0.2)] == ["****", "***", "**", "*", "ns"]
 

@@ -140,7 +140,8 @@ def test_flow_form_keeps_tiny_rotations_accurate(rng):
 
 def test_torch_in_torch_out_batched_shapes(rng):
     src = torch.randn(4, 7, 10, 3, dtype=torch.float32)
-    R = torch.from_numpy(Rotation.random(28, random_state=2).as_matrix()).float().reshape(4, 7, 3, 3)
+    R = torch.from_numpy(Rotation.random(28, random_state=2).as_matrix()).float()
+    R = R.reshape(4, 7, 3, 3)
     fit = kabsch(src, src @ R.transpose(-1, -2))
     assert isinstance(fit.R, torch.Tensor) and fit.R.dtype == torch.float32
     assert fit.R.shape == (4, 7, 3, 3) and fit.t.shape == (4, 7, 3) and fit.valid.shape == (4, 7)

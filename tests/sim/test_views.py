@@ -143,4 +143,5 @@ def test_flow_moves_points_onto_the_part_in_a_render_of_the_opened_state(scene_v
                             float(s["open_sign"][i]))
         f = s["flows"][i][on_part]
         cos = (d * f).sum(1) / np.linalg.norm(f, axis=1)
-        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < np.degrees(s["flow_delta"][i]) / 2 + 0.2
+        half_delta = np.degrees(s["flow_delta"][i]) / 2
+        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < half_delta + 0.2

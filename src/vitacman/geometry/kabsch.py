@@ -4,9 +4,9 @@ Solved with Horn's quaternion formulation: the optimal rotation is the eigenvect
 largest eigenvalue of a symmetric 4x4 matrix N built from the cross-covariance. The eigenvalue
 is found by Newton's method on N's characteristic polynomial, started above the largest root so
 that it converges monotonically onto it (as in the QCP algorithm), and the eigenvector is read
-off the adjugate of (N - lambda I). Every step is a handful of array operations over the whole batch,
-with no per-element LAPACK call, so thousands of small fits (one per point of a part) take
-milliseconds: the moments are torch batched products (on the input's device), the per-element
+off the adjugate of (N - lambda I). Every step is a handful of array operations over the whole
+batch, with no per-element LAPACK call, so thousands of small fits (one per point of a part)
+take milliseconds: the moments are torch batched products (on the input's device), the per-element
 algebra is float64 numpy (much cheaper per operation than torch on (B,) vectors). The result is
 always a proper rotation (det = +1): never a reflection. Not differentiable.
 """

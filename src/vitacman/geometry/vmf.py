@@ -62,9 +62,11 @@ def fit_vmf(
     kappa = (d-1) mu^T P xbar / (mu^T P P mu), P = I - E[x x^T]) or "mle" (A_3(kappa) = |xbar|).
     """
     if kappa_estimator not in ("stein", "mle"):
-        raise ValueError(f"fit_vmf: kappa_estimator must be 'stein' or 'mle', got {kappa_estimator!r}")
+        raise ValueError(
+            f"fit_vmf: kappa_estimator must be 'stein' or 'mle', got {kappa_estimator!r}")
     if mean_estimator not in ("frechet", "mle"):
-        raise ValueError(f"fit_vmf: mean_estimator must be 'frechet' or 'mle', got {mean_estimator!r}")
+        raise ValueError(
+            f"fit_vmf: mean_estimator must be 'frechet' or 'mle', got {mean_estimator!r}")
     dirs = as_tensor(dirs, torch.float64)
     w = torch.ones(dirs.shape[:-1], dtype=torch.float64) if weights is None else as_tensor(
         weights, torch.float64
@@ -106,7 +108,7 @@ def _log_sinh(k: torch.Tensor) -> torch.Tensor:
 
 @numpy_io
 def vmf_log_density(x: torch.Tensor, mu: torch.Tensor, kappa: torch.Tensor) -> torch.Tensor:
-    """log p(x) for unit x (..., 3), mean mu (..., 3) and concentration kappa (...), per unit area."""
+    """log p(x) for unit x (..., 3), mean mu (..., 3), concentration kappa (...), per unit area."""
     x, mu = as_tensor(x, torch.float64), as_tensor(mu, torch.float64)
     kappa = as_tensor(kappa, torch.float64)
     small = kappa < 1e-8

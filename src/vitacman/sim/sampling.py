@@ -23,7 +23,8 @@ class JointSampling:
 
     def __post_init__(self) -> None:
         if self.mode not in ("closed", "uniform", "partial"):
-            raise ValueError(f"joint sampling mode must be closed|uniform|partial, got {self.mode!r}")
+            raise ValueError(
+                f"joint sampling mode must be closed|uniform|partial, got {self.mode!r}")
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,8 @@ class RenderSettings:
 
     def __post_init__(self) -> None:
         if self.shader not in ("default", "rt", "minimal"):
-            raise ValueError(f"render shader must be 'default', 'minimal' or 'rt', got {self.shader!r}")
+            raise ValueError(
+                f"render shader must be 'default', 'minimal' or 'rt', got {self.shader!r}")
         if self.width < 8 or self.height < 8 or not 0 < self.fovy < np.pi:
             raise ValueError(f"bad image size or field of view: {self}")
 
