@@ -58,7 +58,10 @@ class GraspSettings:
     normal_radius: surface normals within this distance of the holdable centroid give the
     approach; min_surface_normals: fewer than this there -> the nearest this many;
     min_enclosed_points: handle points that must lie between the fingers;
-    weight_by_facing: weight the holdable centroid by max(0, -n . approach).
+    weight_by_facing: weight the holdable centroid by max(0, -n . approach);
+    mode_window_deg: half-angle of the mean-shift window for the surface's normal modes;
+    max_approaches: that many modes (most supported first) are tried as approach axes;
+    min_mode_fraction: a mode needs this fraction of the surface normals.
     """
 
     approach_depth: float = 0.02
@@ -72,6 +75,9 @@ class GraspSettings:
     min_surface_normals: int = 10
     min_enclosed_points: int = 3
     weight_by_facing: bool = True
+    mode_window_deg: float = 20.0
+    max_approaches: int = 3
+    min_mode_fraction: float = 0.1
 
     def __post_init__(self) -> None:
         positive = ("depth_step", "rotation_step_deg", "width_resolution", "normal_radius")
@@ -86,6 +92,10 @@ class GraspSettings:
                              f"({self.approach_depth})")
         if self.rotation_step_deg > 180:
             raise ValueError("GraspSettings.rotation_step_deg must be <= 180")
+        if not 0 < self.mode_window_deg < 90 or self.max_approaches < 1 \
+                or not 0 < self.min_mode_fraction <= 1:
+            raise ValueError("GraspSettings: mode_window_deg in (0, 90), max_approaches >= 1, "
+                             "min_mode_fraction in (0, 1] required")
         if self.min_surface_normals < 1 or self.min_enclosed_points < 1:
             raise ValueError("GraspSettings.min_surface_normals and min_enclosed_points must "
                              "be >= 1")
@@ -238,13 +248,58 @@ def select_grasp(points_cam, normals_cam, movable_mask, holdable_mask,
     if len(near) < settings.min_surface_normals:
         k = min(settings.min_surface_normals, len(surface))
         near = surface[knn_indices(points[surface], k, g0[None])[0]]
-    mean = frechet_mean_s2(unit[near])
-    if not bool(mean.valid):
+    modes = normal_modes(unit[near], settings.mode_window_deg, settings.max_approaches,
+                         settings.min_mode_fraction)
+    if not modes:
         return _invalid("the movable-surface normals around the handle have no mean direction",
                         grasp_point=g0)
-    approach = -np.asarray(mean.mean, dtype=np.float64)
-    approach /= np.linalg.norm(approach)
+    # each dominant normal direction of the surface (by support) is an approach candidate:
+    # the first that admits a collision-free grasp wins (the handle stands off that face)
+    first = None
+    for normal in modes:
+        result = _grasp_along(-normal, points, finite, holdable, unit, normal_ok, g0, gripper,
+                              home, settings)
+        if result.valid:
+            return result
+        first = first or result
+    return first
 
+
+def normal_modes(unit_normals: np.ndarray, window_deg: float, max_modes: int,
+                 min_fraction: float) -> list[np.ndarray]:
+    """Dominant directions of unit normals (N, 3), most supported first: from the densest
+    normal, the Fréchet mean of the normals within `window_deg` of the estimate, iterated to a
+    fixed point (mean shift on S^2); its normals are then removed and the next mode sought.
+    A mode needs at least `min_fraction` of the normals."""
+    cos_w = math.cos(math.radians(window_deg))
+    rest = np.asarray(unit_normals, dtype=np.float64)
+    total = len(rest)
+    modes: list[np.ndarray] = []
+    while len(modes) < max_modes and len(rest) >= max(1, min_fraction * total):
+        sub = rest[:: max(1, len(rest) // 512)]  # density on at most ~512 normals
+        mu = sub[((sub @ sub.T) >= cos_w).sum(1).argmax()]
+        for _ in range(20):
+            members = rest[rest @ mu >= cos_w]
+            mean = frechet_mean_s2(members)
+            if not bool(mean.valid):
+                break
+            new = np.asarray(mean.mean, dtype=np.float64)
+            done = float(new @ mu) > math.cos(1e-6)
+            mu = new / np.linalg.norm(new)
+            if done:
+                break
+        support = rest @ mu >= cos_w
+        if support.sum() < max(1, min_fraction * total):
+            break
+        modes.append(mu)
+        rest = rest[rest @ mu < math.cos(2 * math.radians(window_deg))]
+    return modes
+
+
+def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, gripper, home,
+                 settings) -> GraspResult:
+    """The grasp search for one approach axis (unit, camera frame, into the surface)."""
+    hold = holdable & finite
     g = g0
     if settings.weight_by_facing:
         facing = np.clip(-(unit[hold] @ approach), 0.0, None) * normal_ok[hold]
