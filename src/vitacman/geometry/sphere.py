@@ -89,8 +89,9 @@ def frechet_mean_s2(
 
     dirs: (..., N, 3) directions (normalised here; zero or non-finite ones get weight 0);
     weights: (..., N) >= 0. Riemannian gradient iteration mu <- exp_mu(mean_i w_i log_mu(x_i))
-    from the best of the normalised arithmetic mean and `n_starts` data points, until the
-    Riemannian gradient is below `tol` rad. Computed in float64.
+    from the normalised arithmetic mean (concentrated sets) or the best of it and `n_starts`
+    data points (spread sets), until the Riemannian gradient is below `tol` rad. Computed in
+    float64; `cost` is the weighted mean squared arc length at the result.
     """
     dirs = as_tensor(dirs)
     if dirs.ndim < 2 or dirs.shape[-1] != 3:
@@ -118,17 +119,20 @@ def frechet_mean_s2(
         return FrechetMean(torch.zeros(*batch, 3, dtype=out_dtype), zeros.bool(),
                            zeros.long(), zeros.to(out_dtype))
 
-    # Robust start: the candidate with the lowest cost among the normalised arithmetic mean and
-    # evenly spaced data points with positive weight.
-    stride = max(1, n // n_starts)
-    picks = dirs[..., ::stride, :][..., :n_starts, :]
-    pick_w = w[..., ::stride][..., :n_starts]
+    # Start: the normalised arithmetic mean when the directions are concentrated (resultant
+    # length >= 0.9: all in a cap where it lies in the iteration's basin); otherwise the best of
+    # it and evenly spaced data points with positive weight (a robust start for spread sets).
     arith = resultant / resultant_len.clamp_min(_EPS)[..., None]
-    candidates = torch.cat([arith[..., None, :], picks], dim=-2)
-    cost = _weighted_cost(candidates, dirs, w)
-    usable = torch.cat([(resultant_len > _EPS)[..., None], pick_w > 0], dim=-1)
-    cost = torch.where(usable, cost, torch.inf)
-    mu = torch.take_along_dim(candidates, cost.argmin(-1)[..., None, None], dim=-2)[..., 0, :]
+    mu = arith
+    if bool((resultant_len < 0.9).any()):
+        stride = max(1, n // n_starts)
+        picks = dirs[..., ::stride, :][..., :n_starts, :]
+        pick_w = w[..., ::stride][..., :n_starts]
+        candidates = torch.cat([arith[..., None, :], picks], dim=-2)
+        cost = _weighted_cost(candidates, dirs, w)
+        usable = torch.cat([(resultant_len > _EPS)[..., None], pick_w > 0], dim=-1)
+        cost = torch.where(usable, cost, torch.inf)
+        mu = torch.take_along_dim(candidates, cost.argmin(-1)[..., None, None], dim=-2)[..., 0, :]
 
     iterations = torch.zeros(dirs.shape[:-2], dtype=torch.long)
     converged = ~has_weight
@@ -143,8 +147,8 @@ def frechet_mean_s2(
         if bool(converged.all()):
             break
 
-    far = geodesic_distance(mu[..., None, :], dirs)
-    on_cut_locus = ((far > torch.pi - 1e-6) & (w > 0)).any(-1)
+    # within 1e-6 rad of the antipode: cos(pi - 1e-6) = -(1 - 5e-13)
+    on_cut_locus = (((dirs @ mu[..., None])[..., 0] < -(1.0 - 5e-13)) & (w > 0)).any(-1)
     valid = has_weight & converged & (resultant_len > 1e-9) & ~on_cut_locus
     cost = _weighted_cost(mu[..., None, :], dirs, w)[..., 0]
     mean = torch.where(valid[..., None], mu, 0.0)

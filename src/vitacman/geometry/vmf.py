@@ -11,7 +11,7 @@ from typing import NamedTuple
 import torch
 
 from vitacman.geometry._backend import as_tensor, numpy_io
-from vitacman.geometry.sphere import frechet_mean_s2, geodesic_distance, normalize
+from vitacman.geometry.sphere import frechet_mean_s2, normalize
 
 MAX_KAPPA = 1e10  # concentration reported when the samples coincide to rounding
 
@@ -86,7 +86,8 @@ def fit_vmf(
 
     # Mean squared arc length to mu: for a vMF it is ~ 2 / kappa when kappa is large. Below
     # 2 / MAX_KAPPA the samples coincide to rounding and no moment estimate is meaningful.
-    spread = (w * geodesic_distance(mu[..., None, :], x) ** 2).sum(-1)
+    cos = (x @ mu[..., None])[..., 0].clamp(-1.0, 1.0)
+    spread = (w * torch.arccos(cos) ** 2).sum(-1)
     if kappa_estimator == "stein":
         second = torch.einsum("...n,...ni,...nj->...ij", w, x, x)
         P = torch.eye(3, dtype=torch.float64) - second
