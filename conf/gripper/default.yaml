@@ -19,6 +19,10 @@ normal_radius: 0.06          # surface normals this close to the handle give the
 min_surface_normals: 10      # fewer there -> the nearest this many
 min_enclosed_points: 3       # handle points that must lie between the fingers
 weight_by_facing: true       # weight the holdable centroid by max(0, -n . approach)
+snap_to_handle: true         # move g along the approach onto the handle's surface
+mode_window_deg: 20.0        # mean-shift window of the surface-normal modes (approach axes)
+max_approaches: 3            # modes tried as approach axes, most supported first
+min_mode_fraction: 0.03      # a mode needs this fraction of the surface normals
 # the robot's home orientation of the gripper in camera frame (R_cam_home, rows):
 # identity = approach along the camera's z, closing along the image's vertical
 home_orientation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]

@@ -8,11 +8,16 @@ gripper frame is documented in `vitacman.perception.gripper`: z = approach (into
 y = closing axis, origin midway between the fingertips. The result's pose is `T_cam_gripper`.
 
 Algorithm (`select_grasp`):
-1. g0 = centroid of the holdable points; approach a = minus the Fréchet mean (on S^2) of the
-   normals of the movable part's surface (movable and not holdable) within `normal_radius` of
-   g0 (the `min_surface_normals` nearest if fewer), i.e. pointing into the surface.
+1. g0 = centroid of the holdable points. The normals of the movable part's surface (movable
+   and not holdable) within `normal_radius` of g0 (the `min_surface_normals` nearest if
+   fewer) are split into modes (mean shift on S^2 with Fréchet means, most supported first,
+   up to `max_approaches`); each mode, negated (pointing into the surface), is an approach
+   axis a, tried in turn until one admits a grasp (a handle stands off one face of a door but
+   may be flush with its edge face, which a view can show larger).
 2. g = the holdable centroid weighted by how much each point faces the gripper, max(0, -n.a)
-   (`weight_by_facing`), else g0.
+   (`weight_by_facing`), else g0; then (`snap_to_handle`) moved along a to the depth of the
+   holdable point laterally nearest it, so that g lies on the handle even where the centroid
+   falls in the air (a bar on posts), without moving it across the handle.
 3. Rotations theta_k = k * rotation_step in [0, pi) about a (the pose at theta + pi is the same
    grasp); insertion depths d (fingertips at g + d a) from `approach_depth` down to `min_depth`.
    For every (rotation, depth) at once, every cloud point near g is expressed in the gripper
@@ -59,6 +64,8 @@ class GraspSettings:
     approach; min_surface_normals: fewer than this there -> the nearest this many;
     min_enclosed_points: handle points that must lie between the fingers;
     weight_by_facing: weight the holdable centroid by max(0, -n . approach);
+    snap_to_handle: move g along the approach to the depth of the holdable point laterally
+    nearest it (a centroid can lie in the air: between a bar's posts, inside a U-shaped pull);
     mode_window_deg: half-angle of the mean-shift window for the surface's normal modes;
     max_approaches: that many modes (most supported first) are tried as approach axes;
     min_mode_fraction: a mode needs this fraction of the surface normals.
@@ -75,9 +82,10 @@ class GraspSettings:
     min_surface_normals: int = 10
     min_enclosed_points: int = 3
     weight_by_facing: bool = True
+    snap_to_handle: bool = True
     mode_window_deg: float = 20.0
     max_approaches: int = 3
-    min_mode_fraction: float = 0.1
+    min_mode_fraction: float = 0.03
 
     def __post_init__(self) -> None:
         positive = ("depth_step", "rotation_step_deg", "width_resolution", "normal_radius")
@@ -305,6 +313,11 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
         facing = np.clip(-(unit[hold] @ approach), 0.0, None) * normal_ok[hold]
         if facing.sum() > 1e-9:
             g = (facing[:, None] * points[hold]).sum(0) / facing.sum()
+    if settings.snap_to_handle:  # a centroid in the air (bar on posts, U-shapes) -> the surface
+        rel = points[hold] - g
+        along = rel @ approach
+        lateral = np.linalg.norm(rel - along[:, None] * approach, axis=1)
+        g = g + along[lateral.argmin()] * approach
 
     # rotations over [0, pi) and depths from approach_depth down to min_depth
     K = max(1, int(math.ceil(180.0 / settings.rotation_step_deg - 1e-9)))
