@@ -1,11 +1,23 @@
-# Primary config of vitacman-train.
+# Primary config of vitacman-train: the flow net (model=flownet), its no-normal ablation
+# (model=flownet_no_normal) or FlowBot3D (model=flowbot3d) on a built dataset.
+#   vitacman-train experiment=flownet_smoke datamodule.dataset=data/datasets/smoke_procedural_seed0
+#   vitacman-train experiment=flownet_paper datamodule.dataset=...            (one GPU)
+#   vitacman-train -m experiment=flownet_paper model=flownet,flownet_no_normal seed=0,1,2
+#   vitacman-train ... ckpt_path=outputs/train/runs/<time>/checkpoints/last.ckpt   (resume)
 defaults:
   - paths: default
   - hydra: default
   - trainer: cpu
   - logger: wandb
+  - model: flownet
+  - datamodule: default
   - _self_
   - experiment: null
 
 task_name: train
 seed: 0
+ckpt_path: null            # a Lightning checkpoint (last.ckpt) to resume from
+checkpoint:                # ModelCheckpoint: best (by monitor) and last, in <run dir>/checkpoints
+  monitor: val/loss
+  mode: min
+  save_top_k: 1

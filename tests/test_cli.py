@@ -11,7 +11,6 @@ BIN = Path(sys.executable).parent
 APP = Path(__file__).parent / "hydra_app.py"
 
 NOT_YET = {
-    "vitacman-train": "training",
     "vitacman-infer": "real RGB-D inference",
     "vitacman-demo": "the end-to-end demo",
 }

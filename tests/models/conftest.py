@@ -91,3 +91,25 @@ def synthetic_dataset(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("synthetic_flow")
     write_synthetic_dataset(root)
     return root
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _one_thread():
+    """One intra-op thread: on the 2-core CI machine two threads contend and run 3-10x slower
+    for these small clouds."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def train_overrides(dataset: Path, run_dir: Path, epochs: int = 6, model: str = "flownet"):
+    """A tiny, fast vitacman-train config on `dataset` (512-point clouds, TINY_NET widths)."""
+    return ["experiment=flownet_smoke", f"model={model}", f"datamodule.dataset={dataset}",
+            f"paths.run_dir={run_dir}", "logger=csv", "datamodule.num_points=512",
+            "datamodule.batch_size=4", "datamodule.augment.rotate_deg=10",
+            f"trainer.max_epochs={epochs}", "+trainer.enable_progress_bar=false",
+            "+trainer.enable_model_summary=false", "model.metrics.angle_samples=4",
+            "trainer.deterministic=true"]

@@ -67,3 +67,20 @@ def test_end_point_error_on_the_mask():
     pred, target = torch.zeros(1, 3, 3), torch.tensor([[[3.0, 4, 0], [0, 0, 1], [9, 9, 9]]])
     mask = torch.tensor([[1.0, 1.0, 0.0]])
     assert math.isclose(end_point_error(pred, target, mask).item(), 3.0)
+
+
+def test_direction_gradient_at_a_zero_prediction_is_bounded_and_points_at_the_target():
+    target = torch.tensor([[[0.0, 0.01, 0.0], [0.02, 0.0, 0.0]]])
+    pred = torch.zeros_like(target, requires_grad=True)
+    vitacman_flow_loss(pred, target, eps=1e-3)["direction"].backward()
+    g = -pred.grad[0]  # descent direction
+    assert torch.isfinite(g).all() and g.norm(dim=-1).max() < 1e4
+    cos = torch.nn.functional.cosine_similarity(g, target[0], dim=-1)
+    torch.testing.assert_close(cos, torch.ones(2))
+
+
+def test_cosine_is_exact_for_predictions_longer_than_eps():
+    target = torch.tensor([[[0.0, 0.01, 0.0]]])
+    pred = torch.tensor([[[0.01, 0.01, 0.0]]])  # 45 degrees, |pred| > eps
+    out = vitacman_flow_loss(pred, target, eps=1e-3)
+    assert math.isclose(out["direction"].item(), 1 - 1 / math.sqrt(2), rel_tol=1e-5)

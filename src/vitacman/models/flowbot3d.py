@@ -20,11 +20,14 @@ class FlowBot3DNet(FlowNet):
     normalized_output = True
 
     def __init__(self, sa=PAPER_SA, fp=PAPER_FP, head=PAPER_HEAD, dropout: float = 0.5,
-                 in_features=("mask",)):
-        super().__init__(in_features=in_features, sa=sa, fp=fp, head=head, dropout=dropout)
+                 in_features=("mask",), output_scale: float = 1.0, mask_output: bool = False):
+        super().__init__(in_features=in_features, sa=sa, fp=fp, head=head, dropout=dropout,
+                         output_scale=output_scale, mask_output=mask_output)
 
 
 def build_flowbot3d(cfg: Mapping) -> FlowBot3DNet:
     return FlowBot3DNet(sa=cfg.get("sa", PAPER_SA), fp=cfg.get("fp", PAPER_FP),
                         head=cfg.get("head", PAPER_HEAD), dropout=cfg.get("dropout", 0.5),
-                        in_features=cfg.get("in_features", ("mask",)))
+                        in_features=cfg.get("in_features", ("mask",)),
+                        output_scale=cfg.get("output_scale", 1.0),
+                        mask_output=cfg.get("mask_output", False))

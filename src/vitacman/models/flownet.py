@@ -3,7 +3,12 @@
 
 Input: the scene's points (B, N, 3) in the camera frame, centred at their mean inside
 `forward`; features per point from `in_features`: "mask" (the movable mask, 1 channel) and
-"normals" (normals x mask, 3 channels). Output: flow (B, N, 3), metres in the input frame.
+"normals" (normals x mask, 3 channels). Output: flow (B, N, 3), metres in the input frame: the
+head's output times `output_scale` (metres per unit; the configs use 0.01, so the head works in
+centimetres, the flows' scale, and an optimiser step of lr moves the prediction by a fraction of
+a millimetre, not of a metre), multiplied by the movable mask when `mask_output` (the configs'
+choice: the target is zero off the part and the direction estimators read the flow on the part
+only, so the head spends its capacity there; the weights are the same either way).
 
 Module names (`sa1`..`sa4`, `fp4`..`fp1`, `mlp_out`) follow the published model, so a released
 state dict (`{"model": state_dict}`) loads into the same sizes.
@@ -38,7 +43,8 @@ PAPER_HEAD = (128,)
 class FlowNet(nn.Module):
     def __init__(self, in_features: Sequence[str] = ("mask", "normals"),
                  sa: Sequence[Mapping] = PAPER_SA, fp: Sequence[Sequence[int]] = PAPER_FP,
-                 head: Sequence[int] = PAPER_HEAD, dropout: float = 0.5):
+                 head: Sequence[int] = PAPER_HEAD, dropout: float = 0.5,
+                 output_scale: float = 1.0, mask_output: bool = False):
         super().__init__()
         unknown = set(in_features) - set(FEATURE_CHANNELS)
         if unknown or len(sa) != 4 or len(fp) != 4:
@@ -46,6 +52,7 @@ class FlowNet(nn.Module):
                 f"FlowNet: in_features from {sorted(FEATURE_CHANNELS)} (got {list(in_features)}),"
                 f" 4 sa and 4 fp levels (got {len(sa)}, {len(fp)})")
         self.in_features = tuple(in_features)
+        self.output_scale, self.mask_output = float(output_scale), bool(mask_output)
         c_in = sum(FEATURE_CHANNELS[f] for f in self.in_features)
         channels = [c_in]
         for i, level in enumerate(sa, start=1):
@@ -63,6 +70,9 @@ class FlowNet(nn.Module):
         for a, b in zip(widths[:-1], widths[1:], strict=True):
             layers += [nn.Conv1d(a, b, 1, bias=False), nn.BatchNorm1d(b), nn.ReLU(inplace=True)]
         self.mlp_out = nn.Sequential(*layers, nn.Dropout(dropout), nn.Conv1d(widths[-1], 3, 1))
+        # start from the zero flow: flows are centimetres, a random head would predict metres
+        nn.init.zeros_(self.mlp_out[-1].weight)
+        nn.init.zeros_(self.mlp_out[-1].bias)
 
     def features(self, normals: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """Per-point input features (B, C, N) from normals (B, N, 3) and mask (B, N)."""
@@ -82,11 +92,14 @@ class FlowNet(nn.Module):
         h = feats[4]
         for i in (4, 3, 2, 1):
             h = getattr(self, f"fp{i}")(xyz[i - 1], xyz[i], feats[i - 1], h)
-        return self.mlp_out(h).transpose(1, 2)
+        flow = self.output_scale * self.mlp_out(h).transpose(1, 2)
+        return flow * mask.to(flow.dtype)[..., None] if self.mask_output else flow
 
 
 def build_flownet(cfg: Mapping) -> FlowNet:
     """A FlowNet from a model config's `net` node (plain dict)."""
     return FlowNet(in_features=cfg.get("in_features", ("mask", "normals")),
                    sa=cfg.get("sa", PAPER_SA), fp=cfg.get("fp", PAPER_FP),
-                   head=cfg.get("head", PAPER_HEAD), dropout=cfg.get("dropout", 0.5))
+                   head=cfg.get("head", PAPER_HEAD), dropout=cfg.get("dropout", 0.5),
+                   output_scale=cfg.get("output_scale", 1.0),
+                   mask_output=cfg.get("mask_output", False))

@@ -1,0 +1,78 @@
+"""`vitacman-train` for the flow models: a composed config in, checkpoints out.
+
+Writes into `<run dir>/checkpoints/`: `best.ckpt` (lowest `checkpoint.monitor`), `last.ckpt`
+(resume with `ckpt_path=...`), `config.yaml` (the resolved config of the run) and
+`model.pt` (the best weights as `{"model": state_dict, "name", "config"}`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import lightning.pytorch as pl
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from vitacman.models.lightning import FlowModule, checkpoint_model_name, export_weights
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    checkpoint_dir: Path
+    best: Path
+    last: Path
+    weights: Path
+    best_score: float | None
+
+
+def build_module(cfg: DictConfig) -> FlowModule:
+    model = OmegaConf.to_container(cfg.model, resolve=True)
+    return FlowModule(model={k: model[k] for k in ("name", "kind", "net")},
+                      optim=model.get("optim"), metrics=model.get("metrics"),
+                      loss=model.get("loss"))
+
+
+def resolved(cfg: DictConfig) -> DictConfig:
+    """The run's config, interpolations resolved, without the `hydra` node."""
+    return OmegaConf.create({
+        key: OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+        for key, value in cfg.items() if key != "hydra"})
+
+
+def run_training(cfg: DictConfig) -> TrainResult:
+    """Train `cfg.model` on `cfg.datamodule`; FileNotFoundError / ValueError on bad input."""
+    ckpt_path = cfg.get("ckpt_path")
+    if ckpt_path is not None:
+        if not Path(ckpt_path).is_file():
+            raise FileNotFoundError(f"ckpt_path {ckpt_path} does not exist")
+        found = checkpoint_model_name(ckpt_path)
+        if found != cfg.model.name:
+            raise ValueError(f"ckpt_path {ckpt_path} is a checkpoint of model {found!r}, "
+                             f"this run trains {cfg.model.name!r}")
+    pl.seed_everything(int(cfg.seed), workers=True)
+    datamodule = instantiate(cfg.datamodule)
+    datamodule.setup("fit")
+    module = build_module(cfg)
+
+    run_dir = Path(cfg.paths.run_dir)
+    ckpt_dir = run_dir / "checkpoints"
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    OmegaConf.save(resolved(cfg), ckpt_dir / "config.yaml")
+
+    checkpoint = pl.callbacks.ModelCheckpoint(
+        dirpath=ckpt_dir, filename="best", monitor=cfg.checkpoint.monitor,
+        mode=cfg.checkpoint.mode, save_top_k=cfg.checkpoint.save_top_k, save_last=True,
+        auto_insert_metric_name=False, enable_version_counter=False)
+    loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values()]
+    trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=[checkpoint])
+    trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
+
+    best = Path(checkpoint.best_model_path or checkpoint.last_model_path)
+    weights = ckpt_dir / "model.pt"
+    if trainer.is_global_zero:
+        export_weights(FlowModule.load_from_checkpoint(best, map_location="cpu",
+                                                       weights_only=True), weights)
+    score = checkpoint.best_model_score
+    return TrainResult(ckpt_dir, best, Path(checkpoint.last_model_path), weights,
+                       None if score is None else float(score))

@@ -1,0 +1,146 @@
+"""Training end to end on a generated dataset: the val loss falls well below that of a zero
+prediction, checkpoints reload (weights_only) and predict the same, a run resumes."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+from tests.models.conftest import train_overrides
+
+from vitacman.config import compose
+from vitacman.data.datamodule import FlowDataModule
+from vitacman.models.lightning import FlowModule, load_flow_model
+from vitacman.models.losses import vitacman_flow_loss
+from vitacman.models.train import run_training
+
+
+def val_losses(net, dataset: Path) -> tuple[float, float]:
+    """(the model's val loss, a zero prediction's) over the val split, 512-point clouds."""
+    dm = FlowDataModule(dataset, num_points=512, batch_size=8, seed=0)
+    dm.setup()
+    ours = zero = 0.0
+    with torch.no_grad():
+        for batch in dm.val_dataloader():
+            pred = net.eval()(batch["points"], batch["normals"], batch["mask"])
+            ours += vitacman_flow_loss(pred, batch["flow"])["loss"].item()
+            zero += vitacman_flow_loss(torch.zeros_like(pred), batch["flow"])["loss"].item()
+    return ours, zero
+
+
+@pytest.fixture(scope="module")
+def trained(synthetic_dataset, tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("train_run")
+    cfg = compose("train", train_overrides(synthetic_dataset, run_dir, epochs=8)
+                  + ["model.optim.lr=3e-3"])
+    return cfg, run_training(cfg)
+
+
+def test_val_loss_well_below_a_zero_prediction(trained, synthetic_dataset):
+    _, result = trained
+    ours, zero = val_losses(load_flow_model(result.weights), synthetic_dataset)
+    assert ours < 0.7 * zero, (ours, zero)
+
+
+def test_checkpoints_config_and_logs_are_written(trained):
+    cfg, result = trained
+    assert result.best.name == "best.ckpt" and result.last.name == "last.ckpt"
+    assert result.best.exists() and result.last.exists() and result.weights.exists()
+    saved = OmegaConf.load(result.checkpoint_dir / "config.yaml")
+    assert saved.model.name == "flownet" and saved.datamodule.num_points == 512
+    assert "hydra" not in saved
+    metrics = (Path(cfg.paths.run_dir) / "csv" / "version_0" / "metrics.csv").read_text()
+    for key in ("train/magnitude", "train/direction", "val/magnitude", "val/direction",
+                "val/epe", "val/angle_deg"):
+        assert key in metrics.splitlines()[0]
+
+
+def test_checkpoint_reloads_weights_only_and_predicts_the_same(trained, synthetic_dataset):
+    _, result = trained
+    ckpt = torch.load(result.best, map_location="cpu", weights_only=True)
+    module = FlowModule(**ckpt["hyper_parameters"]).eval()
+    module.load_state_dict(ckpt["state_dict"])
+    exported = torch.load(result.weights, weights_only=True)
+    assert set(exported) >= {"model", "name", "config"} and exported["name"] == "flownet"
+    from_file = load_flow_model(result.weights)
+    from_ckpt = load_flow_model(result.best, expect_name="flownet")
+    dm = FlowDataModule(synthetic_dataset, num_points=512, batch_size=4)
+    dm.setup()
+    batch = next(iter(dm.val_dataloader()))
+    args = batch["points"], batch["normals"], batch["mask"]
+    with torch.no_grad():
+        a, b, c = module(*args), from_file(*args), from_ckpt(*args)
+    assert a.abs().max() > 0
+    torch.testing.assert_close(a, b, rtol=0, atol=0)
+    torch.testing.assert_close(a, c, rtol=0, atol=0)
+
+
+def test_resume_from_last(trained, synthetic_dataset, tmp_path):
+    _, result = trained
+    before = torch.load(result.last, map_location="cpu", weights_only=True)
+    cfg = compose("train", train_overrides(synthetic_dataset, tmp_path, epochs=9)
+                  + [f"ckpt_path={result.last}"])
+    resumed = run_training(cfg)
+    after = torch.load(resumed.last, map_location="cpu", weights_only=True)
+    assert before["epoch"] == 7 and after["epoch"] == 8
+    assert after["global_step"] > before["global_step"]
+
+
+def test_a_checkpoint_of_another_model_is_refused(trained, synthetic_dataset, tmp_path):
+    _, result = trained
+    cfg = compose("train", train_overrides(synthetic_dataset, tmp_path, model="flowbot3d")
+                  + [f"ckpt_path={result.last}"])
+    with pytest.raises(ValueError, match="checkpoint of model 'flownet'"):
+        run_training(cfg)
+    with pytest.raises(ValueError, match="not 'flowbot3d'"):
+        load_flow_model(result.weights, expect_name="flowbot3d")
+    with pytest.raises(FileNotFoundError):
+        run_training(compose("train", train_overrides(synthetic_dataset, tmp_path)
+                             + [f"ckpt_path={tmp_path / 'nope.ckpt'}"]))
+
+
+def test_flowbot3d_trains_on_normalised_flow(synthetic_dataset, tmp_path):
+    result = run_training(compose("train", train_overrides(synthetic_dataset, tmp_path, epochs=1,
+                                                           model="flowbot3d")))
+    ckpt = torch.load(result.best, weights_only=True)
+    assert ckpt["hyper_parameters"]["model"]["kind"] == "flowbot3d"
+    metrics = (tmp_path / "csv" / "version_0" / "metrics.csv").read_text().splitlines()[0]
+    assert "val/mse" in metrics and "val/angle_deg" in metrics
+
+
+@pytest.mark.parametrize("model", ["flownet", "flownet_no_normal", "flowbot3d"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ablation_sweep_composes(model, seed):
+    cfg = compose("train", ["experiment=flownet_paper", f"model={model}", f"seed={seed}"])
+    assert cfg.model.name == model and cfg.seed == seed
+    assert cfg.datamodule.batch_size == 32 and cfg.model.optim.lr == 1e-3
+    assert cfg.datamodule.num_points == 8192 and cfg.trainer.accelerator == "gpu"
+    assert list(cfg.model.net.in_features) == (["mask", "normals"] if model == "flownet"
+                                               else ["mask"])
+    OmegaConf.to_container(cfg.model, resolve=True)
+
+
+def test_cli_bad_dataset_exits_1_without_traceback(tmp_path):
+    bin_dir = Path(sys.executable).parent
+    done = subprocess.run([str(bin_dir / "vitacman-train"), "experiment=flownet_smoke",
+                           f"datamodule.dataset={tmp_path / 'missing'}", "logger=none",
+                           f"paths.output_dir={tmp_path}"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1, done.stderr
+    assert "no dataset at" in done.stderr and "Traceback" not in done.stderr + done.stdout
+
+
+@pytest.mark.slow
+def test_cli_trains_and_prints_the_checkpoint(synthetic_dataset, tmp_path):
+    bin_dir = Path(sys.executable).parent
+    args = [a for a in train_overrides(synthetic_dataset, tmp_path, epochs=1)
+            if not a.startswith("paths.run_dir")]
+    done = subprocess.run([str(bin_dir / "vitacman-train"), *args,
+                           f"paths.output_dir={tmp_path}"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "best checkpoint" in done.stdout
+    (ckpt,) = (tmp_path / "train" / "runs").glob("*/checkpoints/best.ckpt")
+    assert (ckpt.parent / "config.yaml").exists()
