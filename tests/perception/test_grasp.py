@@ -39,9 +39,11 @@ def tilted_camera(axis, deg, centre=(0.05, 0.0, 0.8)):
     return make_transform(R, c - R @ c)
 
 
-def assert_collision_free(scene, result, gripper=GRIPPER, margin=M):
+def assert_collision_free(scene, result, gripper=GRIPPER):
+    """No point within the result's margin of the finger and palm boxes (brute force)."""
+    assert M <= result.margin < M + 0.003  # margin + half the handle's point spacing
     inside = points_in_boxes(scene["points"], result.T_cam_gripper, gripper.boxes(result.width),
-                             margin)
+                             result.margin - 1e-9)
     assert not inside.any(), f"{inside.sum()} points inside the gripper: {scene['labels'][inside]}"
 
 
@@ -51,7 +53,8 @@ def smallest_free_width(scene, result, gripper=GRIPPER, step=1e-4):
     near = np.linalg.norm(scene["points"] - result.T_cam_gripper[:3, 3], axis=1) < 0.2
     for w in np.arange(0.0, gripper.max_opening + step / 2, step):
         boxes = gripper.boxes(min(w, gripper.max_opening))[:2]
-        if not points_in_boxes(scene["points"][near], result.T_cam_gripper, boxes, M).any():
+        if not points_in_boxes(scene["points"][near], result.T_cam_gripper, boxes,
+                               result.margin).any():
             return w
     return math.nan
 
@@ -85,7 +88,7 @@ def test_bar_handle_grasp_straddles_the_bar(along, tilt):
     assert r_default.width <= r.width + SETTINGS.width_tolerance + 1e-12
     assert_collision_free(scene, r_default)
     # width just over the thickness: the visible bar plus the margin on both sides
-    assert thickness <= r.width <= thickness + 2 * M + 0.003
+    assert thickness <= r.width <= thickness + 2 * r.margin + 0.003
     assert_collision_free(scene, r)
     # the bisection found the smallest free opening at this pose (brute force on a grid)
     assert r.width == pytest.approx(smallest_free_width(scene, r), abs=2.5e-4)
@@ -108,11 +111,11 @@ def test_knob_grasp_width_is_the_diameter_and_depth_backs_off_from_the_door():
     settings = GraspSettings(approach_depth=0.05)  # deeper than the knob: must back off
     r = grasp(scene, settings=settings)
     assert r.valid, r.reason
-    assert 2 * (radius + M) - 3e-3 <= r.width <= 2 * (radius + M) + 1e-3
+    assert 2 * (radius + r.margin) - 3e-3 <= r.width <= 2 * (radius + r.margin) + 1e-3
     assert_collision_free(scene, r)
     # fingertips stop short of the door by at least the margin, within one back-off step
     gap = (0.8 - r.T_cam_gripper[2, 3])
-    assert M <= gap <= M + settings.depth_step + 1e-9
+    assert r.margin <= gap <= r.margin + settings.depth_step + 1e-9
     assert r.depth < settings.approach_depth
     # all rotations are about equally good on a round knob
     assert np.nanmax(r.widths) - np.nanmin(r.widths) < 3.5e-3

@@ -21,7 +21,8 @@ Algorithm (`select_grasp`):
 3. Rotations theta_k = k * rotation_step in [0, pi) about a (the pose at theta + pi is the same
    grasp); insertion depths d (fingertips at g + d a) from `approach_depth` down to `min_depth`.
    For every (rotation, depth) at once, every cloud point near g is expressed in the gripper
-   frame; collision = any point inside a finger box or the palm box grown by `margin`.
+   frame; collision = any point inside a finger box or the palm box grown by the margin
+   (`margin` + `spacing_margin` x the handle's point spacing).
 4. Per rotation, the depth is the deepest one at which the fully open gripper (the approach
    state) is collision-free and holds at least `min_enclosed_points` handle points between its
    fingers: the insertion backed off until the fingers clear the surface. The width is then
@@ -58,6 +59,9 @@ class GraspSettings:
     min_depth: the shallowest insertion tried when backing off; depth_step: the back-off step;
     rotation_step_deg: sampling step of rotations about the approach axis (over 180 degrees);
     margin: clearance added around every gripper box in the collision test;
+    spacing_margin: plus this many times the handle's point spacing (median distance of a
+    holdable point to its nearest neighbour): a sparse cloud can put the true surface up to
+    about half a spacing beyond the outermost sample;
     width_tolerance: widths this close to the smallest count as minimal (home pose decides);
     width_resolution: bisection stops when the bracket is this narrow;
     normal_radius: surface normals within this distance of the holdable centroid give the
@@ -76,6 +80,7 @@ class GraspSettings:
     depth_step: float = 0.002
     rotation_step_deg: float = 5.0
     margin: float = 0.003
+    spacing_margin: float = 0.5
     width_tolerance: float = 0.002
     width_resolution: float = 1e-4
     normal_radius: float = 0.06
@@ -92,7 +97,7 @@ class GraspSettings:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"GraspSettings.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("margin", "width_tolerance"):
+        for name in ("margin", "width_tolerance", "spacing_margin"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"GraspSettings.{name} must be >= 0, got {getattr(self, name)}")
         if self.min_depth > self.approach_depth:
@@ -118,7 +123,8 @@ class GraspResult:
     depth: insertion of the fingertips past g along the approach (m), so the pose's origin is
     grasp_point + depth * approach; grasp_point g (3,) and approach (3,) (None when they could
     not be computed); angle: rotation about the approach of the chosen pose (rad, [0, 2 pi));
-    home_distance: its geodesic distance to the home orientation (rad).
+    home_distance: its geodesic distance to the home orientation (rad); margin: the collision
+    clearance used (m), `margin` plus `spacing_margin` times the handle's point spacing.
     angles / widths / depths (K,): every sampled rotation in [0, pi), NaN where infeasible.
     """
 
@@ -131,6 +137,7 @@ class GraspResult:
     approach: np.ndarray | None = None
     angle: float = math.nan
     home_distance: float = math.nan
+    margin: float = math.nan
     angles: np.ndarray = field(default_factory=lambda: np.zeros(0))
     widths: np.ndarray = field(default_factory=lambda: np.zeros(0))
     depths: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -308,6 +315,12 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
                  settings) -> GraspResult:
     """The grasp search for one approach axis (unit, camera frame, into the surface)."""
     hold = holdable & finite
+    h_all = points[hold]
+    spacing = 0.0
+    if len(h_all) > 1:
+        nn = knn_indices(h_all, 2)[:, 1]
+        spacing = float(np.median(np.linalg.norm(h_all[nn] - h_all, axis=1)))
+    m = settings.margin + settings.spacing_margin * spacing
     g = g0
     if settings.weight_by_facing:
         facing = np.clip(-(unit[hold] @ approach), 0.0, None) * normal_ok[hold]
@@ -328,11 +341,10 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
     if depths[-1] > settings.min_depth + 1e-12:
         depths = np.r_[depths, settings.min_depth]
     R = approach_frames(approach, home, angles)
-    common = dict(grasp_point=g, approach=approach, angles=angles,
+    common = dict(grasp_point=g, approach=approach, margin=m, angles=angles,
                   widths=np.full(K, np.nan), depths=np.full(K, np.nan))
 
     # the cloud near g, in every rotated gripper frame (before the depth shift)
-    m = settings.margin
     L, t = gripper.finger_length, gripper.finger_thickness
     half_h, half_ph, half_pw = gripper.finger_height / 2, gripper.palm_height / 2, \
         gripper.palm_width / 2
@@ -375,7 +387,7 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
     open_ok = (w_open >= 0) & good(np.maximum(w_open, 0.0), in_slab, ay_b, palm_hit)
     feasible = open_ok.any(1)
     if not feasible.any():
-        return _invalid(_why_not(gripper, settings, Q, is_hold, w_open, palm_hit,
+        return _invalid(_why_not(gripper, m, settings, Q, is_hold, w_open, palm_hit,
                                  check(np.clip(w_open, 0.0, None), in_slab, ay_b)), **common)
 
     # per rotation: the deepest depth whose open state is clear, then bisect the width below it
@@ -410,9 +422,8 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
                        **common)
 
 
-def _why_not(gripper, settings, Q, is_hold, w_open, palm_hit, checks) -> str:
+def _why_not(gripper, m, settings, Q, is_hold, w_open, palm_hit, checks) -> str:
     """A readable reason when no (rotation, depth) has a clear open state."""
-    m = settings.margin
     fingers, other, enclosed = checks
     # the narrowest span of the handle across the closing axis over all rotations
     h_pts = Q[:, is_hold, :]
