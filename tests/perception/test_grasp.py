@@ -268,3 +268,43 @@ def test_config_group_composes_into_the_models():
     np.testing.assert_array_equal(home, np.eye(3))
     with pytest.raises(ValueError, match="unknown"):
         load_gripper_config({"finger_lenght": 0.05})
+
+
+def look_at(eye, target):
+    """Object <- camera pose of an OpenCV camera at `eye` looking at `target` (object y down)."""
+    z = np.subtract(target, eye) / np.linalg.norm(np.subtract(target, eye))
+    x = np.cross([0.0, 1.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = np.c_[x, np.cross(z, x), z], eye
+    return T
+
+
+def test_edge_pull_flush_with_the_door_edge_is_approached_from_the_front():
+    from vitacman.perception.grasp import normal_modes
+
+    # a 4 cm thick door; a 12 mm lip standing 2 cm off its front, flush with its top face;
+    # seen from above, the top face dominates the normals around the handle
+    shapes = [Box((-0.2, -0.3, 0.8), (0.2, 0.3, 0.84), "door"),
+              Box((-0.08, -0.3, 0.78), (0.08, -0.288, 0.8), "handle"),
+              Box((-0.3, -0.25, 0.845), (0.3, 0.4, 1.1), "body")]
+    T_obj_cam = look_at((0.0, -0.7, 0.5), (0.0, -0.3, 0.8))
+    scene = raycast(shapes, T_obj_cam, width=400, height=300, f=400)
+    R = T_obj_cam[:3, :3]  # object <- camera
+    hold, mov = scene["holdable"], scene["movable"]
+    g0 = scene["points"][hold].mean(0)
+    near = mov & ~hold & (np.linalg.norm(scene["points"] - g0, axis=1) < SETTINGS.normal_radius)
+    modes = normal_modes(scene["normals"][near], SETTINGS.mode_window_deg,
+                         SETTINGS.max_approaches, SETTINGS.min_mode_fraction)
+    assert len(modes) == 2
+    np.testing.assert_allclose(R @ modes[0], [0, -1, 0], atol=1e-6)  # the top face first
+    np.testing.assert_allclose(R @ modes[1], [0, 0, -1], atol=1e-6)  # then the front
+    r = grasp(scene)
+    assert r.valid, r.reason
+    np.testing.assert_allclose(R @ r.approach, [0, 0, 1], atol=1e-6)  # into the front face
+    assert 0.012 <= r.width <= 0.012 + 2 * r.margin + 0.003  # across the lip's thickness
+    assert r.depth <= 0.02 - r.margin  # fingertips stop before the front face
+    assert_collision_free(scene, r)
+    # with the top face as the only approach there is no grasp, and the reason says why
+    r_top = grasp(scene, settings=GraspSettings(max_approaches=1))
+    assert not r_top.valid and "surface lies between the fingertips" in r_top.reason

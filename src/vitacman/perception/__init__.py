@@ -6,6 +6,7 @@ from vitacman.perception.grasp import (
     approach_frames,
     grasp_for_part,
     load_gripper_config,
+    normal_modes,
     rotation_distance,
     select_grasp,
 )
@@ -18,6 +19,6 @@ from vitacman.perception.gripper import (
 
 __all__ = [
     "GraspResult", "GraspSettings", "GripperModel", "approach_frames", "export_gripper_ply",
-    "grasp_for_part", "gripper_mesh", "load_gripper_config", "rotation_distance",
+    "grasp_for_part", "gripper_mesh", "load_gripper_config", "normal_modes", "rotation_distance",
     "select_grasp", "write_ply",
 ]
