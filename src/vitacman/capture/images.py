@@ -1,6 +1,7 @@
 """Reading and writing capture images: colour PNG/JPG (RGB uint8) and 16-bit depth PNG.
 
-Every failure raises `CaptureError` naming the file.
+Every failure raises `CaptureError` naming the file (camera files: its subclass
+`CameraFileError`).
 """
 
 from __future__ import annotations
@@ -11,11 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from vitacman.capture.orbbec import CameraParams, read_camera_file
-
-
-class CaptureError(ValueError):
-    """An input image that cannot be used; the message names the file."""
+from vitacman.capture.orbbec import CameraParams, CaptureError, read_camera_file
 
 
 def _imread(path: Path, flags: int) -> np.ndarray:

@@ -41,7 +41,11 @@ ROT_KEYS = tuple(f"rot{i}" for i in range(9))
 TRANS_KEYS = tuple(f"trans{i}" for i in range(3))
 
 
-class CameraFileError(ValueError):
+class CaptureError(ValueError):
+    """An input file of a capture that cannot be used; the message names the file."""
+
+
+class CameraFileError(CaptureError):
     """A camera file that cannot be used; the message names the file (and key)."""
 
 

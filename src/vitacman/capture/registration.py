@@ -40,16 +40,23 @@ def distort_maps(intr: Intrinsics, distortion, K_source=None) -> tuple[np.ndarra
 
     `K_source` is the camera matrix of the undistorted image to sample (default: `intr.K`;
     a larger canvas with the same focal length covers the pixels that distortion pulls in
-    from outside the frame).
+    from outside the frame). Pixels where the model cannot be inverted map far outside.
     """
     width, height = _size(intr)
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
     pixels = np.stack([u.ravel(), v.ravel()], -1)[:, None, :]
     P = intr.K if K_source is None else np.asarray(K_source, dtype=np.float64)
-    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
-    undistorted = cv2.undistortPointsIter(pixels, intr.K, np.asarray(distortion, np.float64),
-                                          None, P, criteria).reshape(height, width, 2)
-    return undistorted[..., 0].astype(np.float32), undistorted[..., 1].astype(np.float32)
+    dist = np.asarray(distortion, np.float64)
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    normalised = cv2.undistortPoints(pixels, intr.K, dist, R=None, P=None, criteria=criteria)
+    # the iterative inversion may not converge far out: check by distorting back
+    rays = np.concatenate([normalised[:, 0], np.ones((normalised.shape[0], 1))], -1)
+    again, _ = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), intr.K, dist)
+    bad = np.linalg.norm(again[:, 0] - pixels[:, 0], axis=-1) > 0.01
+    x, y = normalised[:, 0, 0], normalised[:, 0, 1]
+    mx = np.where(bad, -1e6, P[0, 0] * x + P[0, 2]).reshape(height, width)
+    my = np.where(bad, -1e6, P[1, 1] * y + P[1, 2]).reshape(height, width)
+    return mx.astype(np.float32), my.astype(np.float32)
 
 
 def undistort_color(rgb: np.ndarray, intr: Intrinsics, distortion) -> np.ndarray:
@@ -73,13 +80,18 @@ def undistort_depth(depth: np.ndarray, intr: Intrinsics, distortion) -> np.ndarr
 
 
 def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrinsics,
-                   T_color_depth: np.ndarray, max_footprint: int = 4) -> np.ndarray:
+                   T_color_depth: np.ndarray, max_footprint: int = 4,
+                   footprint_scale: float = 1.2) -> np.ndarray:
     """Undistorted depth (H_d, W_d) in metres -> depth in the (undistorted) colour frame.
 
     Every valid depth pixel is unprojected, moved to the colour camera by T_color_depth and
     projected with the colour intrinsics. Its footprint (the projection of the depth pixel's
-    square, capped at `max_footprint` colour pixels a side) is filled with the point's
-    colour-frame z; where several land on one colour pixel the nearest wins (z-buffer).
+    square grown by `footprint_scale`, so that neighbours at slightly different depths leave no
+    cracks; capped at `max_footprint` colour pixels a side) is filled with the point's
+    depth at which that colour pixel's ray meets the point's local surface plane (from the
+    depth image's gradient; a fronto-parallel plane at depth edges, clamped to the depth range
+    of one depth pixel), so slanted surfaces register without a staircase; where several land on
+    one colour pixel the nearest wins (z-buffer).
     Vectorised: the only Python loop runs over footprint offsets, not pixels.
     Returns (H_c, W_c) float32 metres, 0 where nothing landed.
     """
@@ -96,8 +108,20 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     T = np.asarray(T_color_depth, dtype=np.float64)
     R, t = T[:3, :3], T[:3, 3]
     pc = [R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i] for i in range(3)]
+    # local surface plane: tangents dP/du, dP/dv from the depth gradient, normal into colour frame
+    gu, gv = _depth_gradient(depth, valid)
+    gu, gv = gu[vv, uu], gv[vv, uu]
+    xn, yn = (uu - depth_intr.cx) / depth_intr.fx, (vv - depth_intr.cy) / depth_intr.fy
+    tu = (z / depth_intr.fx + xn * gu, yn * gu, gu)
+    tv = (xn * gv, z / depth_intr.fy + yn * gv, gv)
+    nd = (tu[1] * tv[2] - tu[2] * tv[1], tu[2] * tv[0] - tu[0] * tv[2],
+          tu[0] * tv[1] - tu[1] * tv[0])
+    nrm = [R[i, 0] * nd[0] + R[i, 1] * nd[1] + R[i, 2] * nd[2] for i in range(3)]
+    n_dot_p = nrm[0] * pc[0] + nrm[1] * pc[1] + nrm[2] * pc[2]
+    z_range = np.abs(gu) + np.abs(gv) + 1e-4  # the plane's z is kept within this of the centre
     # moving half a depth pixel along u (v) moves the point by z / (2 f) along R's column 0 (1)
-    hx, hy = 0.5 * z / depth_intr.fx, 0.5 * z / depth_intr.fy
+    half = 0.5 * float(footprint_scale)
+    hx, hy = half * z / depth_intr.fx, half * z / depth_intr.fy
     fxc, fyc, cxc, cyc = color_intr.fx, color_intr.fy, color_intr.cx, color_intr.cy
 
     def project(sx: float, sy: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -123,20 +147,31 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     ok &= np.isfinite(lo_u) & np.isfinite(lo_v) & (hi_u >= 0) & (hi_v >= 0)
     ok &= (lo_u < color_intr.width) & (lo_v < color_intr.height)
     lo_u, hi_u, lo_v, hi_v, zc = lo_u[ok], hi_u[ok], lo_v[ok], hi_v[ok], zc[ok]
+    nrm, n_dot_p, z_range = [c[ok] for c in nrm], n_dot_p[ok], z_range[ok]
     lo_u, lo_v = lo_u.astype(np.int64), lo_v.astype(np.int64)
     nu, nv = (hi_u - lo_u).astype(np.int64), (hi_v - lo_v).astype(np.int64)
 
     W, H = color_intr.width, color_intr.height
-    z_um = np.minimum(np.round(zc * 1e6), 2**32 - 1).astype(np.int64)  # z in micrometres
     keys = []
     for dv in range(k):
         for du in range(k):
-            sel = (du <= nu) & (dv <= nv)
-            if not sel.any():
-                continue
+            sel = np.flatnonzero((du <= nu) & (dv <= nv))
             u, v = lo_u[sel] + du, lo_v[sel] + dv
             inside = (u >= 0) & (u < W) & (v >= 0) & (v < H)
-            keys.append(((v[inside] * W + u[inside]) << 32) | z_um[sel][inside])
+            sel, u, v = sel[inside], u[inside], v[inside]
+            if sel.size == 0:
+                continue
+            # the colour ray through (u, v) meets the point's plane at z = (n . p) / (n . r)
+            denom = (nrm[0][sel] * ((u - cxc) / fxc) + nrm[1][sel] * ((v - cyc) / fyc)
+                     + nrm[2][sel])
+            z0 = zc[sel]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                zp = n_dot_p[sel] / denom
+            zp = np.where(np.isfinite(zp), np.clip(zp, z0 - z_range[sel], z0 + z_range[sel]), z0)
+            z_um = np.clip(np.round(zp * 1e6), 1, 2**32 - 1).astype(np.int64)  # micrometres
+            keys.append(((v * W + u) << 32) | z_um)
+    if not keys:
+        return np.zeros((H, W), np.float32)
     # z-buffer: sort by (pixel, z); the first key of each pixel holds its nearest z
     keys = np.sort(np.concatenate(keys))
     pixel = keys >> 32
@@ -145,6 +180,28 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     out = np.zeros(H * W)
     out[pixel[first]] = (keys[first] & 0xFFFFFFFF) * 1e-6
     return out.reshape(H, W).astype(np.float32)
+
+
+def _depth_gradient(depth: np.ndarray, valid: np.ndarray, edge: float = 0.05
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """dz/du, dz/dv per pixel (m per pixel): central differences where both neighbours are valid
+    and within `edge` * z, one-sided where only one is, 0 across depth edges."""
+    grads = []
+    for axis in (1, 0):
+        d = np.pad(np.where(valid, depth, np.nan), 1, constant_values=np.nan)
+        centre = d[1:-1, 1:-1]
+        if axis == 1:
+            prev, nxt = d[1:-1, :-2], d[1:-1, 2:]
+        else:
+            prev, nxt = d[:-2, 1:-1], d[2:, 1:-1]
+        with np.errstate(invalid="ignore"):
+            fwd, bwd = nxt - centre, centre - prev
+            ok_f = np.abs(fwd) <= edge * centre
+            ok_b = np.abs(bwd) <= edge * centre
+        g = np.where(ok_f & ok_b, 0.5 * (fwd + bwd),
+                     np.where(ok_f, fwd, np.where(ok_b, bwd, 0.0)))
+        grads.append(np.where(valid, g, 0.0))
+    return grads[0], grads[1]
 
 
 def filter_depth_edges(depth: np.ndarray, threshold: float = 0.03) -> np.ndarray:

@@ -1,0 +1,84 @@
+"""Bad inputs: each a clear error naming the file."""
+
+import cv2
+import numpy as np
+import pytest
+
+from vitacman.capture import (
+    CameraParams,
+    CaptureError,
+    read_capture,
+    read_color,
+    read_depth,
+    write_color,
+    write_depth,
+    write_orbbec_ini,
+)
+from vitacman.geometry import Intrinsics
+
+
+@pytest.fixture
+def capture_files(tmp_path):
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, size=(36, 48, 3), dtype=np.uint8)
+    depth = rng.uniform(0.4, 2.0, size=(24, 32)).astype(np.float32)
+    cam = CameraParams(Intrinsics(40.0, 40.0, 23.5, 17.5, 48, 36),
+                       Intrinsics(30.0, 30.0, 15.5, 11.5, 32, 24))
+    return (write_color(tmp_path / "color.png", rgb), write_depth(tmp_path / "depth.png", depth),
+            write_orbbec_ini(tmp_path / "camera.ini", cam), rgb, depth)
+
+
+def test_round_trip_colour_rgb_order_and_depth_mm(capture_files):
+    color, depth, camera, rgb, d = capture_files
+    raw = read_capture(color, depth, camera)
+    np.testing.assert_array_equal(raw.rgb, rgb)  # RGB, not OpenCV's BGR
+    assert raw.depth.dtype == np.float32
+    np.testing.assert_allclose(raw.depth, d, atol=0.0005 + 1e-6)  # 1 mm steps
+    assert cv2.imread(str(depth), cv2.IMREAD_UNCHANGED).dtype == np.uint16
+
+
+def test_jpg_colour(tmp_path):
+    path = tmp_path / "c.jpg"
+    cv2.imwrite(str(path), np.full((8, 8, 3), (10, 20, 200), np.uint8))  # BGR on disk
+    assert tuple(int(c) for c in read_color(path)[4, 4]) == pytest.approx((200, 20, 10), abs=3)
+
+
+def test_missing_and_unreadable_files(capture_files, tmp_path):
+    color, depth, camera, *_ = capture_files
+    with pytest.raises(CaptureError, match=r"nothere\.png: file not found"):
+        read_capture(tmp_path / "nothere.png", depth, camera)
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"not a png at all")
+    with pytest.raises(CaptureError, match=r"junk\.png: not a readable image"):
+        read_depth(junk)
+    with pytest.raises(CaptureError, match=r"camera_missing\.ini"):
+        read_capture(color, depth, tmp_path / "camera_missing.ini")
+
+
+def test_wrong_depth_dtype(tmp_path):
+    path = tmp_path / "depth8.png"
+    cv2.imwrite(str(path), np.full((8, 8), 100, np.uint8))
+    with pytest.raises(CaptureError, match=r"depth8\.png: depth image must be 16-bit"):
+        read_depth(path)
+    three = tmp_path / "depth_rgb16.png"
+    cv2.imwrite(str(three), np.full((8, 8, 3), 1000, np.uint16))
+    with pytest.raises(CaptureError, match=r"depth_rgb16\.png: depth image must have one channel"):
+        read_depth(three)
+
+
+def test_all_zero_depth(tmp_path):
+    path = tmp_path / "zero.png"
+    cv2.imwrite(str(path), np.zeros((8, 8), np.uint16))
+    with pytest.raises(CaptureError, match=r"zero\.png: depth image is all zero"):
+        read_depth(path)
+
+
+def test_mismatched_sizes(capture_files, tmp_path):
+    color, depth, camera, *_ = capture_files
+    small = write_color(tmp_path / "small.png", np.zeros((30, 48, 3), np.uint8))
+    with pytest.raises(CaptureError, match=r"small\.png: image is 48x30 but .*camera\.ini gives "
+                                           r"Color 48x36"):
+        read_capture(small, depth, camera)
+    wrong = write_depth(tmp_path / "wrong_depth.png", np.ones((24, 30)))
+    with pytest.raises(CaptureError, match=r"wrong_depth\.png: image is 30x24 .* Depth 32x24"):
+        read_capture(color, wrong, camera)
