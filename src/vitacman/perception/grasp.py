@@ -270,14 +270,17 @@ def select_grasp(points_cam, normals_cam, movable_mask, holdable_mask,
                         grasp_point=g0)
     # each dominant normal direction of the surface (by support) is an approach candidate:
     # the first that admits a collision-free grasp wins (the handle stands off that face)
-    first = None
+    tried = []
     for normal in modes:
         result = _grasp_along(-normal, points, finite, holdable, unit, normal_ok, g0, gripper,
                               home, settings)
         if result.valid:
             return result
-        first = first or result
-    return first
+        tried.append(result)
+    if len(tried) > 1:  # the main approach's result, with every approach's reason
+        tried[0].reason = f"none of {len(tried)} approach axes admits a grasp: " + "; ".join(
+            f"[{i + 1}] {r.reason}" for i, r in enumerate(tried))
+    return tried[0]
 
 
 def normal_modes(unit_normals: np.ndarray, window_deg: float, max_modes: int,
