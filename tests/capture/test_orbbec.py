@@ -144,6 +144,7 @@ def test_json_round_trip_and_colour_only(tmp_path):
     np.testing.assert_array_equal(p.T_color_depth, np.eye(4))
     np.testing.assert_array_equal(p.color_distortion, [0.1, -0.05, 0, 0, 0, 0, 0, 0])
     missing = tmp_path / "missing.json"
-    missing.write_text('{"color": {"fx": 600, "fy": 600, "cx": 319.5, "width": 640, "height": 480}}')
+    missing.write_text('{"color": {"fx": 600, "fy": 600, "cx": 319.5, "width": 640, '
+                       '"height": 480}}')
     with pytest.raises(CameraFileError, match=r"missing\.json.*'cy'"):
         read_camera_file(missing)
