@@ -49,14 +49,18 @@ def assert_collision_free(scene, result, gripper=GRIPPER):
 
 def smallest_free_width(scene, result, gripper=GRIPPER, step=1e-4):
     """Brute force: the smallest width on a grid at which no point is inside the finger boxes
-    (grown by the margin) at the result's pose."""
-    near = np.linalg.norm(scene["points"] - result.T_cam_gripper[:3, 3], axis=1) < 0.2
-    for w in np.arange(0.0, gripper.max_opening + step / 2, step):
-        boxes = gripper.boxes(min(w, gripper.max_opening))[:2]
-        if not points_in_boxes(scene["points"][near], result.T_cam_gripper, boxes,
-                               result.margin).any():
-            return w
-    return math.nan
+    (grown by the result's margin) at the result's pose."""
+    T_inv = np.linalg.inv(result.T_cam_gripper)
+    q = scene["points"] @ T_inv[:3, :3].T + T_inv[:3, 3]
+    reach = np.array([gripper.finger_height / 2, gripper.max_opening / 2
+                      + gripper.finger_thickness, gripper.finger_length]) + 2 * result.margin
+    q = q[(np.abs(q[:, 0]) <= reach[0]) & (np.abs(q[:, 1]) <= reach[1])
+          & (q[:, 2] >= -reach[2]) & (q[:, 2] <= 2 * result.margin)]  # all fingers can reach
+    widths = np.arange(0.0, gripper.max_opening, step)
+    boxes = np.stack([gripper.boxes(w)[:2] for w in widths])  # (W, 2 fingers, lo/hi, 3)
+    lo, hi = boxes[:, :, None, 0] - result.margin, boxes[:, :, None, 1] + result.margin
+    hit = ((q >= lo) & (q <= hi)).all(-1).any((1, 2))  # (W,)
+    return widths[np.argmax(~hit)] if (~hit).any() else math.nan
 
 
 @pytest.fixture(scope="module")
@@ -308,3 +312,35 @@ def test_edge_pull_flush_with_the_door_edge_is_approached_from_the_front():
     # with the top face as the only approach there is no grasp, and the reason says why
     r_top = grasp(scene, settings=GraspSettings(max_approaches=1))
     assert not r_top.valid and "surface lies between the fingertips" in r_top.reason
+
+
+def test_result_as_dict_is_json_and_part_helper_checks_the_id(bar_scene):
+    import json
+
+    from vitacman.perception import grasp_for_part
+
+    r = grasp(bar_scene)
+    d = json.loads(json.dumps(r.as_dict(), allow_nan=False))
+    np.testing.assert_allclose(d["T_cam_gripper"], r.T_cam_gripper)
+    assert d["valid"] is True and d["width"] == r.width
+    assert d["widths"].count(None) == int(np.isnan(r.widths).sum())
+    sample = {"points": bar_scene["points"], "normals": bar_scene["normals"],
+              "movable": bar_scene["movable"].astype(np.int16),
+              "holdable": bar_scene["holdable"].astype(np.int16)}
+    r_part = grasp_for_part(sample, 1, GRIPPER, None, SETTINGS)
+    np.testing.assert_allclose(r_part.T_cam_gripper, r.T_cam_gripper)
+    with pytest.raises(ValueError, match="part_id"):
+        grasp_for_part(sample, 0)
+    assert not grasp_for_part(sample, 2).valid  # no such part: empty holdable mask
+
+
+def test_home_closing_axis_along_the_approach_still_gives_a_frame():
+    from vitacman.perception import approach_frames
+
+    home = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # home's y = camera z = approach
+    R = approach_frames(np.array([0.0, 0.0, 1.0]), home, np.array([0.0, 0.5]))
+    for Rk in R:
+        np.testing.assert_allclose(Rk.T @ Rk, np.eye(3), atol=1e-12)
+        assert np.linalg.det(Rk) == pytest.approx(1.0)
+        np.testing.assert_allclose(Rk[:, 2], [0, 0, 1])
+    np.testing.assert_allclose(R[0][:, 1], home[:, 0])  # falls back to home's x axis

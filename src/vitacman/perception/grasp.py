@@ -146,6 +146,19 @@ class GraspResult:
     def n_feasible(self) -> int:
         return int(np.isfinite(self.widths).sum())
 
+    def as_dict(self) -> dict:
+        """JSON-ready: arrays as lists, NaN as None."""
+        def plain(v):
+            if isinstance(v, np.ndarray):
+                return [plain(x) for x in v.tolist()] if v.ndim else plain(v.item())
+            if isinstance(v, list):
+                return [plain(x) for x in v]
+            if isinstance(v, float) and not math.isfinite(v):
+                return None
+            return v
+
+        return {f.name: plain(getattr(self, f.name)) for f in fields(self)}
+
 
 # --------------------------------------------------------------------------------- config
 
