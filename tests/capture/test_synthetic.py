@@ -70,14 +70,14 @@ def test_registered_depth_matches_colour_camera_render(synthetic):
     err = np.abs(frame.depth - ref)[both]
     assert np.median(err) < 2e-3
     assert (err < 5e-3).mean() > 0.95
-    print("registered depth error: median %.2f mm, within 5 mm %.3f, coverage %.3f"
-          % (1000 * np.median(err), (err < 5e-3).mean(), both.sum() / (ref > 0).sum()))
+    print(f"registered depth error: median {1000 * np.median(err):.2f} mm, within 5 mm "
+          f"{(err < 5e-3).mean():.3f}, coverage {both.sum() / (ref > 0).sum():.3f}")
     # undistorted colour matches the colour camera's undistorted render
     diff = np.abs(frame.rgb.astype(float) - capture.reference_rgb.astype(float)).mean(-1)
     inner = diff[20:-20, 20:-20]
     raw_diff = np.abs(raw.rgb.astype(float) - capture.reference_rgb.astype(float)).mean(-1)
-    print("colour: mean abs diff undistorted %.2f, raw %.2f" % (inner.mean(),
-                                                                 raw_diff[20:-20, 20:-20].mean()))
+    print(f"colour: mean abs diff undistorted {inner.mean():.2f}, "
+          f"raw {raw_diff[20:-20, 20:-20].mean():.2f}")
     assert np.median(inner) < 1.0 and inner.mean() < raw_diff[20:-20, 20:-20].mean()
 
 
