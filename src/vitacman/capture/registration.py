@@ -95,37 +95,42 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     Vectorised: the only Python loop runs over footprint offsets, not pixels.
     Returns (H_c, W_c) float32 metres, 0 where nothing landed.
     """
-    depth = np.asarray(depth, dtype=np.float64)
+    # float32 throughout (python-float constants keep it so): ~1e-4 px, ~0.1 um at 1 m
+    depth = np.asarray(depth, dtype=np.float32)
     _size(depth_intr, depth)
     valid = np.isfinite(depth) & (depth > 0)
     vv, uu = np.nonzero(valid)
+    vv, uu = vv.astype(np.float32), uu.astype(np.float32)
     if uu.size == 0:
         return np.zeros((color_intr.height, color_intr.width), np.float32)
     # geometry.unproject_depth's pinhole model, on the valid pixels only (a third of its time)
-    z = depth[vv, uu]
-    x = (uu - depth_intr.cx) / depth_intr.fx * z
-    y = (vv - depth_intr.cy) / depth_intr.fy * z
+    z = depth[valid]
+    fxd, fyd = float(depth_intr.fx), float(depth_intr.fy)
+    cxd, cyd = float(depth_intr.cx), float(depth_intr.cy)
+    x = (uu - cxd) / fxd * z
+    y = (vv - cyd) / fyd * z
     T = np.asarray(T_color_depth, dtype=np.float64)
-    R, t = T[:3, :3], T[:3, 3]
-    pc = [R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i] for i in range(3)]
+    R, t = T[:3, :3].tolist(), T[:3, 3].tolist()
+    pc = [R[i][0] * x + R[i][1] * y + R[i][2] * z + t[i] for i in range(3)]
     # local surface plane: tangents dP/du, dP/dv from the depth gradient, normal into colour frame
     gu, gv = _depth_gradient(depth, valid)
-    gu, gv = gu[vv, uu], gv[vv, uu]
-    xn, yn = (uu - depth_intr.cx) / depth_intr.fx, (vv - depth_intr.cy) / depth_intr.fy
-    tu = (z / depth_intr.fx + xn * gu, yn * gu, gu)
-    tv = (xn * gv, z / depth_intr.fy + yn * gv, gv)
+    gu, gv = gu[valid], gv[valid]
+    xn, yn = (uu - cxd) / fxd, (vv - cyd) / fyd
+    tu = (z / fxd + xn * gu, yn * gu, gu)
+    tv = (xn * gv, z / fyd + yn * gv, gv)
     nd = (tu[1] * tv[2] - tu[2] * tv[1], tu[2] * tv[0] - tu[0] * tv[2],
           tu[0] * tv[1] - tu[1] * tv[0])
-    nrm = [R[i, 0] * nd[0] + R[i, 1] * nd[1] + R[i, 2] * nd[2] for i in range(3)]
+    nrm = [R[i][0] * nd[0] + R[i][1] * nd[1] + R[i][2] * nd[2] for i in range(3)]
     n_dot_p = nrm[0] * pc[0] + nrm[1] * pc[1] + nrm[2] * pc[2]
     z_range = np.abs(gu) + np.abs(gv) + 1e-4  # the plane's z is kept within this of the centre
     # moving half a depth pixel along u (v) moves the point by z / (2 f) along R's column 0 (1)
     half = 0.5 * float(footprint_scale)
-    hx, hy = half * z / depth_intr.fx, half * z / depth_intr.fy
-    fxc, fyc, cxc, cyc = color_intr.fx, color_intr.fy, color_intr.cx, color_intr.cy
+    hx, hy = half * z / fxd, half * z / fyd
+    fxc, fyc = float(color_intr.fx), float(color_intr.fy)
+    cxc, cyc = float(color_intr.cx), float(color_intr.cy)
 
     def project(sx: float, sy: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        q = [pc[i] + sx * hx * R[i, 0] + sy * hy * R[i, 1] for i in range(3)] if sx or sy else pc
+        q = [pc[i] + sx * hx * R[i][0] + sy * hy * R[i][1] for i in range(3)] if sx or sy else pc
         with np.errstate(divide="ignore", invalid="ignore"):
             return fxc * q[0] / q[2] + cxc, fyc * q[1] / q[2] + cyc, q[2]
 
@@ -153,17 +158,18 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
 
     W, H = color_intr.width, color_intr.height
     keys = []
-    for dv in range(k):
-        for du in range(k):
-            sel = np.flatnonzero((du <= nu) & (dv <= nv))
+    for dv in range(int(nv.max(initial=0)) + 1):
+        for du in range(int(nu.max(initial=0)) + 1):
+            sel = np.flatnonzero((du <= nu) & (dv <= nv)) if du or dv else np.arange(nu.size)
             u, v = lo_u[sel] + du, lo_v[sel] + dv
             inside = (u >= 0) & (u < W) & (v >= 0) & (v < H)
             sel, u, v = sel[inside], u[inside], v[inside]
             if sel.size == 0:
                 continue
             # the colour ray through (u, v) meets the point's plane at z = (n . p) / (n . r)
-            denom = (nrm[0][sel] * ((u - cxc) / fxc) + nrm[1][sel] * ((v - cyc) / fyc)
-                     + nrm[2][sel])
+            ray_x = (u.astype(np.float32) - cxc) / fxc
+            ray_y = (v.astype(np.float32) - cyc) / fyc
+            denom = nrm[0][sel] * ray_x + nrm[1][sel] * ray_y + nrm[2][sel]
             z0 = zc[sel]
             with np.errstate(divide="ignore", invalid="ignore"):
                 zp = n_dot_p[sel] / denom
