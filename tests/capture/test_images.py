@@ -82,3 +82,20 @@ def test_mismatched_sizes(capture_files, tmp_path):
     wrong = write_depth(tmp_path / "wrong_depth.png", np.ones((24, 30)))
     with pytest.raises(CaptureError, match=r"wrong_depth\.png: image is 30x24 .* Depth 32x24"):
         read_capture(color, wrong, camera)
+
+
+def test_capture_config_group_runs_the_front_half(capture_files):
+    from omegaconf import OmegaConf
+
+    from vitacman.capture import frame_from_config
+    from vitacman.config import compose
+
+    color, depth, camera, rgb, _ = capture_files
+    cfg = compose("infer", ["+capture=default", f"capture.color={color}",
+                            f"capture.depth={depth}", f"capture.camera={camera}",
+                            "capture.edge_threshold=0"])
+    frame = frame_from_config(OmegaConf.to_container(cfg.capture, resolve=True))
+    assert frame.rgb.shape == rgb.shape and frame.depth.shape == rgb.shape[:2]
+    assert frame.refinement.scale is None  # depth_refiner: none
+    np.testing.assert_array_equal(frame.depth, frame.sensor_depth)
+    assert (frame.depth > 0).mean() > 0.3

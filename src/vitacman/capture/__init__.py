@@ -36,6 +36,7 @@ from vitacman.capture.registration import (
     RGBDFrame,
     distort_maps,
     filter_depth_edges,
+    frame_from_config,
     process_capture,
     register_depth,
     undistort_color,
@@ -46,7 +47,8 @@ from vitacman.capture.registration import (
 __all__ = [
     "CameraFileError", "CameraParams", "CaptureError", "DepthAnythingV2Refiner", "DepthRefiner",
     "NoRefiner", "RGBDFrame", "RawCapture", "RefinedDepth", "RelativeDepthRefiner",
-    "distort_maps", "filter_depth_edges", "make_refiner", "process_capture", "ransac_disparity_fit",
+    "distort_maps", "filter_depth_edges", "frame_from_config", "make_refiner", "process_capture",
+    "ransac_disparity_fit",
     "read_camera_file", "read_capture", "read_color", "read_depth", "read_json_camera",
     "read_orbbec_ini", "refine_depth", "register_depth", "undistort_color", "undistort_depth",
     "undistort_maps", "write_color", "write_depth", "write_json_camera", "write_orbbec_ini",

@@ -198,7 +198,7 @@ class DepthAnythingV2Refiner(RelativeDepthRefiner):
         return out[0, 0].cpu().numpy().astype(np.float64)
 
 
-def make_refiner(name: str, checkpoint: str | Path | None = None, device: str = "cpu",
+def make_refiner(name: str | None, checkpoint: str | Path | None = None, device: str = "cpu",
                  **fit) -> DepthRefiner:
     """`none` | `depth_anything_v2` (needs `checkpoint`, a local folder)."""
     if name in ("none", None):

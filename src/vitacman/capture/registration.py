@@ -13,7 +13,8 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from vitacman.capture.images import CaptureError, RawCapture
+from vitacman.capture.images import CaptureError, RawCapture, read_capture
+from vitacman.capture.refine import DepthRefiner, NoRefiner, RefinedDepth, make_refiner
 from vitacman.geometry import Intrinsics, normals_from_depth
 
 
@@ -227,28 +228,48 @@ def filter_depth_edges(depth: np.ndarray, threshold: float = 0.03) -> np.ndarray
 @dataclass
 class RGBDFrame:
     """Undistorted, colour-frame RGB-D: rgb (H, W, 3) uint8, depth (H, W) float32 metres
-    (0 = invalid), intrinsics of the undistorted colour camera, normals (H, W, 3) in the colour
-    camera frame facing the camera and their valid mask."""
+    (0 = invalid; the refined depth when a refiner ran), intrinsics of the undistorted colour
+    camera, normals (H, W, 3) from that depth in the colour camera frame, facing the camera,
+    and their valid mask; sensor_depth: the registered, edge-filtered sensor depth."""
 
     rgb: np.ndarray
     depth: np.ndarray
     intrinsics: Intrinsics
     normals: np.ndarray
     normals_valid: np.ndarray
+    sensor_depth: np.ndarray | None = None
+    refinement: RefinedDepth | None = None
 
 
 def process_capture(raw: RawCapture, edge_threshold: float | None = 0.03,
-                    normal_edge_threshold: float = 0.05) -> RGBDFrame:
-    """Undistort both images, register depth into the colour frame, drop depth edges, normals."""
+                    normal_edge_threshold: float = 0.05, refiner: DepthRefiner | None = None,
+                    max_footprint: int = 4, footprint_scale: float = 1.2) -> RGBDFrame:
+    """Undistort both images, register depth into the colour frame, drop depth edges, refine
+    the depth (optional), normals from the final depth."""
     cam = raw.camera
     rgb = undistort_color(raw.rgb, cam.color, cam.color_distortion)
     depth = undistort_depth(raw.depth, cam.depth, cam.depth_distortion)
-    registered = register_depth(depth, cam.depth, cam.color, cam.T_color_depth)
+    registered = register_depth(depth, cam.depth, cam.color, cam.T_color_depth,
+                                max_footprint=max_footprint, footprint_scale=footprint_scale)
     if edge_threshold is not None and edge_threshold > 0:
         registered = filter_depth_edges(registered, edge_threshold)
     if not registered.any():
         raise CaptureError(f"{raw.paths['depth']}: no depth pixel lands in the colour image "
                            f"(check the D2C transform in {raw.paths['camera']})")
-    normals, valid = normals_from_depth(registered.astype(np.float64), cam.color.K,
+    refined = (refiner or NoRefiner())(rgb, registered)
+    normals, valid = normals_from_depth(refined.depth.astype(np.float64), cam.color.K,
                                         normal_edge_threshold)
-    return RGBDFrame(rgb, registered, cam.color, normals.astype(np.float32), valid)
+    return RGBDFrame(rgb, refined.depth, cam.color, normals.astype(np.float32), valid,
+                     sensor_depth=registered, refinement=refined)
+
+
+def frame_from_config(cfg) -> RGBDFrame:
+    """The `capture` config group (conf/capture/default.yaml) -> the processed frame."""
+    raw = read_capture(cfg["color"], cfg["depth"], cfg["camera"])
+    r = cfg.get("refiner") or {}
+    refiner = make_refiner(cfg.get("depth_refiner", "none"), checkpoint=r.get("checkpoint"),
+                           device=r.get("device", "cpu"), iterations=r.get("iterations", 500),
+                           threshold=r.get("threshold"), seed=r.get("seed", 0))
+    return process_capture(raw, cfg.get("edge_threshold", 0.03),
+                           cfg.get("normal_edge_threshold", 0.05), refiner,
+                           cfg.get("max_footprint", 4), cfg.get("footprint_scale", 1.2))

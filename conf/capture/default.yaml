@@ -1,0 +1,16 @@
+# The capture front half of vitacman-infer (vitacman.capture); add `- capture: default` to a
+# primary config's defaults, or `+capture=default` on the command line.
+color: ???              # colour image, PNG or JPG (8-bit)
+depth: ???              # depth image, 16-bit PNG in millimetres (0 = no measurement)
+camera: ???             # Orbbec .ini export or plain JSON intrinsics (vitacman.capture.orbbec)
+edge_threshold: 0.03    # drop pixels whose 3x3 (max - min) / depth exceeds this (0 = keep all)
+normal_edge_threshold: 0.05
+max_footprint: 4        # registration: colour pixels a side one depth pixel may fill
+footprint_scale: 1.2    # registration: growth of a depth pixel's footprint (no cracks)
+depth_refiner: none     # none | depth_anything_v2
+refiner:
+  checkpoint: null      # depth_anything_v2: a local transformers checkpoint folder
+  device: cpu
+  iterations: 500       # RANSAC hypotheses
+  threshold: null       # RANSAC inlier band in sensor disparity (1/m); null = 2% of the median
+  seed: 0
