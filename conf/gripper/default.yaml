@@ -23,7 +23,8 @@ weight_by_facing: true       # weight the holdable centroid by max(0, -n . appro
 snap_to_handle: true         # move g along the approach onto the handle's surface
 mode_window_deg: 20.0        # mean-shift window of the surface-normal modes (approach axes)
 max_approaches: 3            # modes tried as approach axes, most supported first
-min_mode_fraction: 0.03      # a mode needs this fraction of the surface normals
+min_mode_fraction: 0.01      # a mode needs this fraction of the surface normals ...
+min_mode_normals: 5          # ... and this many
 # the robot's home orientation of the gripper in camera frame (R_cam_home, rows):
 # identity = approach along the camera's z, closing along the image's vertical
 home_orientation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]

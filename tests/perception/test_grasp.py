@@ -299,7 +299,8 @@ def test_edge_pull_flush_with_the_door_edge_is_approached_from_the_front():
     g0 = scene["points"][hold].mean(0)
     near = mov & ~hold & (np.linalg.norm(scene["points"] - g0, axis=1) < SETTINGS.normal_radius)
     modes = normal_modes(scene["normals"][near], SETTINGS.mode_window_deg,
-                         SETTINGS.max_approaches, SETTINGS.min_mode_fraction)
+                         SETTINGS.max_approaches, SETTINGS.min_mode_fraction,
+                         SETTINGS.min_mode_normals)
     assert len(modes) == 2
     np.testing.assert_allclose(R @ modes[0], [0, -1, 0], atol=1e-6)  # the top face first
     np.testing.assert_allclose(R @ modes[1], [0, 0, -1], atol=1e-6)  # then the front

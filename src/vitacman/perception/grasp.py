@@ -15,8 +15,8 @@ Algorithm (`select_grasp`):
    axis a, tried in turn until one admits a grasp (a handle stands off one face of a door but
    may be flush with its edge face, which a view can show larger).
 2. g = the holdable centroid weighted by how much each point faces the gripper, max(0, -n.a)
-   (`weight_by_facing`), else g0; then (`snap_to_handle`) moved along a to the depth of the
-   holdable point laterally nearest it, so that g lies on the handle even where the centroid
+   (`weight_by_facing`), else g0; then (`snap_to_handle`) moved along a to the front-most
+   holdable point on its line, so that g lies on the handle's front even where the centroid
    falls in the air (a bar on posts), without moving it across the handle.
 3. Rotations theta_k = k * rotation_step in [0, pi) about a (the pose at theta + pi is the same
    grasp); insertion depths d (fingertips at g + d a) from `approach_depth` down to `min_depth`.
@@ -68,11 +68,13 @@ class GraspSettings:
     approach; min_surface_normals: fewer than this there -> the nearest this many;
     min_enclosed_points: handle points that must lie between the fingers;
     weight_by_facing: weight the holdable centroid by max(0, -n . approach);
-    snap_to_handle: move g along the approach to the depth of the holdable point laterally
-    nearest it (a centroid can lie in the air: between a bar's posts, inside a U-shaped pull);
+    snap_to_handle: move g along the approach to the front-most holdable point on its line
+    (laterally within 1.5 point spacings of it, or the nearest): a centroid can lie in the
+    air (between a bar's posts, inside a U-shaped pull) or inside the handle;
     mode_window_deg: half-angle of the mean-shift window for the surface's normal modes;
     max_approaches: that many modes (most supported first) are tried as approach axes;
-    min_mode_fraction: a mode needs this fraction of the surface normals.
+    min_mode_fraction / min_mode_normals: a mode needs this fraction of the surface normals
+    and this many of them.
     """
 
     approach_depth: float = 0.02
@@ -90,7 +92,8 @@ class GraspSettings:
     snap_to_handle: bool = True
     mode_window_deg: float = 20.0
     max_approaches: int = 3
-    min_mode_fraction: float = 0.03
+    min_mode_fraction: float = 0.01
+    min_mode_normals: int = 5
 
     def __post_init__(self) -> None:
         positive = ("depth_step", "rotation_step_deg", "width_resolution", "normal_radius")
@@ -109,9 +112,10 @@ class GraspSettings:
                 or not 0 < self.min_mode_fraction <= 1:
             raise ValueError("GraspSettings: mode_window_deg in (0, 90), max_approaches >= 1, "
                              "min_mode_fraction in (0, 1] required")
-        if self.min_surface_normals < 1 or self.min_enclosed_points < 1:
-            raise ValueError("GraspSettings.min_surface_normals and min_enclosed_points must "
-                             "be >= 1")
+        if self.min_surface_normals < 1 or self.min_enclosed_points < 1 \
+                or self.min_mode_normals < 1:
+            raise ValueError("GraspSettings.min_surface_normals, min_enclosed_points and "
+                             "min_mode_normals must be >= 1")
 
 
 @dataclass
@@ -277,7 +281,7 @@ def select_grasp(points_cam, normals_cam, movable_mask, holdable_mask,
         k = min(settings.min_surface_normals, len(surface))
         near = surface[knn_indices(points[surface], k, g0[None])[0]]
     modes = normal_modes(unit[near], settings.mode_window_deg, settings.max_approaches,
-                         settings.min_mode_fraction)
+                         settings.min_mode_fraction, settings.min_mode_normals)
     if not modes:
         return _invalid("the movable-surface normals around the handle have no mean direction",
                         grasp_point=g0)
@@ -297,16 +301,17 @@ def select_grasp(points_cam, normals_cam, movable_mask, holdable_mask,
 
 
 def normal_modes(unit_normals: np.ndarray, window_deg: float, max_modes: int,
-                 min_fraction: float) -> list[np.ndarray]:
+                 min_fraction: float, min_count: int = 1) -> list[np.ndarray]:
     """Dominant directions of unit normals (N, 3), most supported first: from the densest
     normal, the Fréchet mean of the normals within `window_deg` of the estimate, iterated to a
     fixed point (mean shift on S^2); its normals are then removed and the next mode sought.
-    A mode needs at least `min_fraction` of the normals."""
+    A mode needs at least `min_fraction` of the normals and `min_count` of them."""
     cos_w = math.cos(math.radians(window_deg))
     rest = np.asarray(unit_normals, dtype=np.float64)
     total = len(rest)
     modes: list[np.ndarray] = []
-    while len(modes) < max_modes and len(rest) >= max(1, min_fraction * total):
+    need = max(1, min_count, min_fraction * total)
+    while len(modes) < max_modes and len(rest) >= need:
         sub = rest[:: max(1, len(rest) // 512)]  # density on at most ~512 normals
         mu = sub[((sub @ sub.T) >= cos_w).sum(1).argmax()]
         for _ in range(20):
@@ -320,7 +325,7 @@ def normal_modes(unit_normals: np.ndarray, window_deg: float, max_modes: int,
             if done:
                 break
         support = rest @ mu >= cos_w
-        if support.sum() < max(1, min_fraction * total):
+        if support.sum() < need:
             break
         modes.append(mu)
         rest = rest[rest @ mu < math.cos(2 * math.radians(window_deg))]
@@ -346,7 +351,9 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
         rel = points[hold] - g
         along = rel @ approach
         lateral = np.linalg.norm(rel - along[:, None] * approach, axis=1)
-        g = g + along[lateral.argmin()] * approach
+        # the front-most handle point on the centroid's line (within the point spacing of it)
+        on_line = lateral <= max(lateral.min(), 1.5 * spacing, 1e-3) + 1e-12
+        g = g + along[on_line].min() * approach
 
     # rotations over [0, pi) and depths from approach_depth down to min_depth
     K = max(1, int(math.ceil(180.0 / settings.rotation_step_deg - 1e-9)))
