@@ -23,11 +23,14 @@ Algorithm (`select_grasp`):
    For every (rotation, depth) at once, every cloud point near g is expressed in the gripper
    frame; collision = any point inside a finger box or the palm box grown by the margin
    (`margin` + `spacing_margin` x the handle's point spacing).
-4. Per rotation, the depth is the deepest one at which the fully open gripper (the approach
-   state) is collision-free and holds at least `min_enclosed_points` handle points between its
-   fingers: the insertion backed off until the fingers clear the surface. The width is then
-   the smallest collision-free opening found by bisection on [0, max_opening] (to
-   `width_resolution`), checked once more at the returned value.
+4. A width is clear when no point is inside a finger box, no non-handle point lies between
+   the fingers (closing would grasp it), the palm is clear and at least `min_enclosed_points`
+   handle points lie between the fingers. The approach state at each (rotation, depth) is
+   the widest opening (up to `max_opening`) that keeps every non-handle point outside the
+   gripper; per rotation the depth is the deepest one whose approach state is clear (the
+   insertion backed off until the fingers clear the surface), and the width the smallest
+   clear opening found below it by bisection (to `width_resolution`), checked once more at
+   the returned value.
 5. Among feasible rotations: widths within `width_tolerance` of the smallest, then the
    geodesic distance of the pose (or of its pi-flipped twin) to `home_orientation`.
 A grasp that collides is never returned: no feasible rotation gives `valid=False` and a reason.
