@@ -345,3 +345,17 @@ def test_home_closing_axis_along_the_approach_still_gives_a_frame():
         assert np.linalg.det(Rk) == pytest.approx(1.0)
         np.testing.assert_allclose(Rk[:, 2], [0, 0, 1])
     np.testing.assert_allclose(R[0][:, 1], home[:, 0])  # falls back to home's x axis
+
+
+def test_write_ply_points_only_and_replaces_atomically(tmp_path):
+    from vitacman.perception import write_ply
+
+    pts = np.array([[0.0, 0.1, 0.2], [1.0, -1.0, 0.5]])
+    path = write_ply(tmp_path / "cloud.ply", pts, colors=np.array([[255, 0, 0], [0, 255, 0]]))
+    text = path.read_text().splitlines()
+    assert "element vertex 2" in text and "element face 0" in text
+    assert text[text.index("end_header") + 1:] == ["0.000000 0.100000 0.200000 255 0 0",
+                                                  "1.000000 -1.000000 0.500000 0 255 0"]
+    write_ply(path, pts[:1])  # overwrite in place, nothing else left in the folder
+    assert "element vertex 1" in path.read_text()
+    assert [p.name for p in tmp_path.iterdir()] == ["cloud.ply"]
