@@ -96,3 +96,25 @@ def test_normals_face_the_camera_and_match_the_reference(synthetic):
     both = ok & ref_ok
     cos = np.clip((n[both] * ref_n[both]).sum(-1), -1, 1)
     assert np.median(np.degrees(np.arccos(cos))) < 10.0
+
+
+def test_refiner_on_the_capture_recovers_scale_and_fills_holes(synthetic):
+    from vitacman.capture import RelativeDepthRefiner, process_capture, read_capture
+
+    capture, paths = synthetic
+    ref = capture.reference_depth.astype(np.float64)
+    seen = ref > 0
+
+    def stand_in(rgb):  # a relative model that knows the scene: disparity up to 0.4 x + 0.2
+        return np.where(seen, 0.4 / np.where(seen, ref, 1.0) + 0.2, -1.0)
+
+    refiner = RelativeDepthRefiner(stand_in, iterations=200, seed=0)
+    frame = process_capture(read_capture(paths["color"], paths["depth"], paths["camera"]),
+                            refiner=refiner)
+    r = frame.refinement
+    assert r.scale == pytest.approx(2.5, rel=1e-2) and r.shift == pytest.approx(-0.5, abs=2e-2)
+    both = (frame.depth > 0) & seen
+    assert both.sum() >= 0.99 * seen.sum()  # the sensor's holes and edges are filled
+    err = np.abs(frame.depth - ref)[both]
+    assert np.median(err) < 2e-3 and (err < 5e-3).mean() > 0.95
+    assert not (frame.depth[~seen] > 0).any()  # non-positive disparity -> invalid
