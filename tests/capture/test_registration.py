@@ -10,6 +10,7 @@ from vitacman.capture import (
     register_depth,
     undistort_color,
     undistort_depth,
+    undistort_maps,
 )
 from vitacman.geometry import Intrinsics
 
@@ -55,6 +56,14 @@ def test_distort_then_undistort_points_and_image(dist, intr):
     back_v = cv2.remap(my, distorted[:, 0].astype(np.float32)[None], distorted[:, 1].astype(
         np.float32)[None], cv2.INTER_LINEAR)[0]
     assert np.abs(back_u - u).max() < 0.05 and np.abs(back_v - v).max() < 0.05
+
+    # the undistortion map: at undistorted pixel (u, v) it samples where cv2 distorts (u, v) to
+    ui, vi = np.round(u).astype(int), np.round(v).astype(int)
+    rays_i = np.stack([(ui - intr.cx) / intr.fx, (vi - intr.cy) / intr.fy, np.ones(ui.size)], -1)
+    where, _ = cv2.projectPoints(rays_i, np.zeros(3), np.zeros(3), intr.K, dist)
+    ux, uy = undistort_maps(intr, dist)
+    assert np.abs(ux[vi, ui] - where[:, 0, 0]).max() < 0.01
+    assert np.abs(uy[vi, ui] - where[:, 0, 1]).max() < 0.01
 
     # image: a smooth analytic pattern, distorted through the model, undistorted back
     uu, vv = np.meshgrid(np.arange(intr.width, dtype=float), np.arange(intr.height, dtype=float))
