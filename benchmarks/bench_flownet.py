@@ -1,0 +1,158 @@
+"""Benchmark: the PointNet++ flow net on this machine, tiny (experiment=flownet_smoke) vs the
+published size (conf/model/flownet.yaml).
+
+Prints, for an 8192-point cloud: inference milliseconds (batch 1, median of repeats) and the
+peak memory of that forward pass (GPU: the allocator's peak; CPU: the growth of a fresh
+process's peak resident set over building the net), training samples per
+second (forward + backward + AdamW on batches of `--batch` clouds, 8192 points each unless
+`--points`), and the ratios published/tiny; plus the vectorised ball query against a
+brute-force per-centroid loop on the same cloud, measured in the same run.
+
+    python benchmarks/bench_flownet.py [--points 8192] [--batch 4] [--threads N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+import torch
+
+from vitacman.config import compose
+from vitacman.models.flownet import build_flownet
+from vitacman.models.losses import vitacman_flow_loss
+from vitacman.models.pointnet2 import ball_query, farthest_point_sample, gather_points
+
+
+def net_config(size: str) -> dict:
+    from omegaconf import OmegaConf
+
+    overrides = ["experiment=flownet_smoke"] if size == "tiny" else []
+    return OmegaConf.to_container(compose("train", overrides).model.net, resolve=True)
+
+
+def cloud(batch: int, n: int, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    points = torch.rand(batch, n, 3, generator=g) * torch.tensor([0.8, 0.8, 0.4]) + 1.0
+    normals = torch.nn.functional.normalize(torch.randn(batch, n, 3, generator=g), dim=-1)
+    mask = (points[..., 0] > 1.4).float()
+    flow = 0.01 * torch.randn(batch, n, 3, generator=g) * mask[..., None]
+    return points, normals, mask, flow
+
+
+def timed(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def inference_ms(size: str, n: int, repeats: int) -> float:
+    net = build_flownet(net_config(size)).eval()
+    points, normals, mask, _ = cloud(1, n)
+    with torch.no_grad():
+        return 1e3 * timed(lambda: net(points, normals, mask), repeats)
+
+
+def train_samples_per_s(size: str, n: int, batch: int, steps: int) -> float:
+    net = build_flownet(net_config(size)).train()
+    opt = torch.optim.AdamW(net.parameters(), lr=1e-3)
+    points, normals, mask, flow = cloud(batch, n)
+
+    def step():
+        loss = vitacman_flow_loss(net(points, normals, mask), flow)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    return batch / timed(step, steps)
+
+
+def peak_memory_mib(size: str, n: int) -> float:
+    """Peak memory of one batch-1 forward: the CUDA allocator's peak on a GPU; on CPU the peak
+    resident set of a fresh process that builds the net and runs the forward, minus that of
+    one that only imports torch and builds the net (so: activations of the forward)."""
+    if torch.cuda.is_available():
+        net = build_flownet(net_config(size)).cuda().eval()
+        points, normals, mask, _ = (x.cuda() for x in cloud(1, n))
+        torch.cuda.reset_peak_memory_stats()
+        with torch.no_grad():
+            net(points, normals, mask)
+        return torch.cuda.max_memory_allocated() / 2**20
+    rss = []
+    for forward in ("0", "1"):
+        out = subprocess.run([sys.executable, __file__, "--memory-of", size, "--points", str(n),
+                              "--forward", forward], capture_output=True, text=True, check=True)
+        rss.append(float(out.stdout.strip().splitlines()[-1]))
+    return rss[1] - rss[0]
+
+
+def _memory_child(size: str, n: int, forward: bool) -> None:
+    net = build_flownet(net_config(size)).eval()
+    points, normals, mask, _ = cloud(1, n)
+    if forward:
+        with torch.no_grad():
+            net(points, normals, mask)
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+
+
+def ball_query_loop(xyz, centroids, radius, nsample):
+    """Brute force: one centroid at a time, Python loop."""
+    out = torch.empty(*centroids.shape[:2], nsample, dtype=torch.long)
+    for b in range(xyz.shape[0]):
+        for s in range(centroids.shape[1]):
+            d = ((xyz[b] - centroids[b, s]) ** 2).sum(-1)
+            inside = torch.nonzero(d <= radius * radius).flatten()[:nsample]
+            out[b, s, : len(inside)] = inside
+            out[b, s, len(inside):] = inside[0]
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=int, default=8192)
+    parser.add_argument("--batch", type=int, default=4)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--memory-of", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--forward", default="1", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.memory_of:
+        return _memory_child(args.memory_of, args.points, args.forward == "1")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    n = args.points
+    print(f"flow net, {n}-point clouds, torch {torch.__version__}, "
+          f"{torch.get_num_threads()} threads, {'cuda' if torch.cuda.is_available() else 'cpu'}")
+    results = {}
+    for size in ("tiny", "published"):
+        params = sum(p.numel() for p in build_flownet(net_config(size)).parameters())
+        ms = inference_ms(size, n, args.repeats)
+        sps = train_samples_per_s(size, n, args.batch, max(2, args.repeats // 2))
+        mem = peak_memory_mib(size, n)
+        results[size] = (ms, sps, mem)
+        print(f"  {size:9s} {params / 1e6:6.2f} M params  inference {ms:8.1f} ms/cloud  "
+              f"training {sps:6.2f} samples/s (batch {args.batch})  peak memory {mem:7.1f} MiB")
+    (t_ms, t_sps, t_mem), (p_ms, p_sps, p_mem) = results["tiny"], results["published"]
+    print(f"  published / tiny: inference x{p_ms / t_ms:.2f}, training throughput "
+          f"x{p_sps / t_sps:.2f}, memory x{p_mem / max(t_mem, 1e-9):.2f}")
+
+    xyz = cloud(1, n)[0]
+    centroids = gather_points(xyz, farthest_point_sample(xyz, n // 4))
+    fast = timed(lambda: ball_query(xyz, centroids, 0.1, 32), args.repeats)
+    sub = centroids[:, :256]
+    slow = timed(lambda: ball_query_loop(xyz, sub, 0.1, 32), 1) * centroids.shape[1] / 256
+    assert torch.equal(ball_query(xyz, sub, 0.1, 32), ball_query_loop(xyz, sub, 0.1, 32))
+    print(f"  ball query ({n // 4} centroids, r 0.1, 32 nbrs): vectorised {1e3 * fast:.1f} ms, "
+          f"per-centroid loop {1e3 * slow:.0f} ms (extrapolated from 256): x{slow / fast:.0f}")
+
+
+if __name__ == "__main__":
+    main()
