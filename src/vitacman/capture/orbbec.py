@@ -119,7 +119,7 @@ def read_orbbec_ini(path: str | Path) -> CameraParams:
     path = Path(path)
     if not path.is_file():
         raise CameraFileError(f"{path}: camera file not found")
-    cfg = configparser.ConfigParser()
+    cfg = configparser.ConfigParser(interpolation=None)
     cfg.optionxform = str  # keys are case-sensitive (rot0, k1, ...)
     try:
         cfg.read_string(path.read_text(encoding="utf-8-sig"), source=str(path))
