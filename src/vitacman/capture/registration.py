@@ -18,10 +18,6 @@ from vitacman.capture.refine import DepthRefiner, NoRefiner, RefinedDepth, make_
 from vitacman.geometry import Intrinsics, normals_from_depth
 
 
-def _K(intr) -> np.ndarray:
-    return intr.K if isinstance(intr, Intrinsics) else np.asarray(intr, dtype=np.float64)
-
-
 def _size(intr: Intrinsics, image: np.ndarray | None = None) -> tuple[int, int]:
     if image is not None and image.shape[:2] != (intr.height, intr.width):
         raise ValueError(f"image is {image.shape[1]}x{image.shape[0]}, the intrinsics say "
@@ -88,11 +84,11 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     Every valid depth pixel is unprojected, moved to the colour camera by T_color_depth and
     projected with the colour intrinsics. Its footprint (the projection of the depth pixel's
     square grown by `footprint_scale`, so that neighbours at slightly different depths leave no
-    cracks; capped at `max_footprint` colour pixels a side) is filled with the point's
-    depth at which that colour pixel's ray meets the point's local surface plane (from the
-    depth image's gradient; a fronto-parallel plane at depth edges, clamped to the depth range
-    of one depth pixel), so slanted surfaces register without a staircase; where several land on
-    one colour pixel the nearest wins (z-buffer).
+    cracks; capped at `max_footprint` colour pixels a side) is filled, per colour pixel, with
+    the depth at which that pixel's ray meets the point's local surface plane (from the depth
+    image's gradient; fronto-parallel at depth edges; clamped to the depth range of one depth
+    pixel), so slanted surfaces register without a staircase. Where several land on one colour
+    pixel the nearest wins (z-buffer).
     Vectorised: the only Python loop runs over footprint offsets, not pixels.
     Returns (H_c, W_c) float32 metres, 0 where nothing landed.
     """
