@@ -2,6 +2,7 @@
 defaults:
   - paths: default
   - hydra: default
+  - capture: default
   - _self_
   - experiment: null
 
