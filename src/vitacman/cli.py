@@ -89,6 +89,8 @@ def train(cfg: DictConfig) -> None:
         result = run_training(cfg)
     except (FileNotFoundError, ValueError) as err:  # missing/empty dataset, format, checkpoint
         _fail("vitacman-train", err)
+    if not result.is_global_zero:
+        return
     score = ("" if result.best_score is None
              else f" ({cfg.checkpoint.monitor} {result.best_score:.4g})")
     print(f"vitacman-train: {cfg.model.name} trained; best checkpoint {result.best}{score}")

@@ -1,6 +1,7 @@
 """Training end to end on a generated dataset: the val loss falls well below that of a zero
 prediction, checkpoints reload (weights_only) and predict the same, a run resumes."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,8 @@ from vitacman.data.datamodule import FlowDataModule
 from vitacman.models.lightning import FlowModule, load_flow_model
 from vitacman.models.losses import vitacman_flow_loss
 from vitacman.models.train import run_training
+
+ONE_THREAD = {**os.environ, "OMP_NUM_THREADS": "1"}  # see conftest._one_thread
 
 
 def val_losses(net, dataset: Path) -> tuple[float, float]:
@@ -127,7 +130,7 @@ def test_cli_bad_dataset_exits_1_without_traceback(tmp_path):
     done = subprocess.run([str(bin_dir / "vitacman-train"), "experiment=flownet_smoke",
                            f"datamodule.dataset={tmp_path / 'missing'}", "logger=none",
                            f"paths.output_dir={tmp_path}"],
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=120, env=ONE_THREAD)
     assert done.returncode == 1, done.stderr
     assert "no dataset at" in done.stderr and "Traceback" not in done.stderr + done.stdout
 
@@ -139,8 +142,23 @@ def test_cli_trains_and_prints_the_checkpoint(synthetic_dataset, tmp_path):
             if not a.startswith("paths.run_dir")]
     done = subprocess.run([str(bin_dir / "vitacman-train"), *args,
                            f"paths.output_dir={tmp_path}"],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300, env=ONE_THREAD)
     assert done.returncode == 0, done.stderr
     assert "best checkpoint" in done.stdout
     (ckpt,) = (tmp_path / "train" / "runs").glob("*/checkpoints/best.ckpt")
     assert (ckpt.parent / "config.yaml").exists()
+
+
+@pytest.mark.slow
+def test_ddp_on_two_cpu_processes(synthetic_dataset, tmp_path):
+    bin_dir = Path(sys.executable).parent
+    args = [a for a in train_overrides(synthetic_dataset, tmp_path, epochs=1)
+            if not a.startswith(("paths.run_dir", "trainer.deterministic"))]
+    done = subprocess.run([str(bin_dir / "vitacman-train"), *args, f"paths.output_dir={tmp_path}",
+                           "trainer=ddp", "trainer.accelerator=cpu", "trainer.devices=2",
+                           "trainer.sync_batchnorm=false"],
+                          capture_output=True, text=True, timeout=300, env=ONE_THREAD)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("best checkpoint") == 1  # rank 0 reports
+    (weights,) = (tmp_path / "train" / "runs").glob("*/checkpoints/model.pt")
+    assert torch.load(weights, weights_only=True)["name"] == "flownet"

@@ -24,6 +24,7 @@ class TrainResult:
     last: Path
     weights: Path
     best_score: float | None
+    is_global_zero: bool = True   # False on the other DDP ranks (they report nothing)
 
 
 def build_module(cfg: DictConfig) -> FlowModule:
@@ -75,4 +76,4 @@ def run_training(cfg: DictConfig) -> TrainResult:
                                                        weights_only=True), weights)
     score = checkpoint.best_model_score
     return TrainResult(ckpt_dir, best, Path(checkpoint.last_model_path), weights,
-                       None if score is None else float(score))
+                       None if score is None else float(score), trainer.is_global_zero)
