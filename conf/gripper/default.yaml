@@ -13,7 +13,7 @@ min_depth: 0.0               # shallowest insertion tried when backing off from 
 depth_step: 0.002            # back-off step
 rotation_step_deg: 5.0       # rotations about the approach axis, sampled over 180 degrees
 margin: 0.003                # collision clearance around every gripper box ...
-spacing_margin: 0.5          # ... plus this times the handle's point spacing (sparse clouds)
+spacing_margin: 1.0          # ... plus this times the handle's point spacing (sparse clouds)
 width_tolerance: 0.002       # widths this close to the smallest tie; home pose decides
 width_resolution: 1.0e-4     # bisection stops at this bracket
 normal_radius: 0.06          # surface normals this close to the handle give the approach

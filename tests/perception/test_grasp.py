@@ -41,7 +41,7 @@ def tilted_camera(axis, deg, centre=(0.05, 0.0, 0.8)):
 
 def assert_collision_free(scene, result, gripper=GRIPPER):
     """No point within the result's margin of the finger and palm boxes (brute force)."""
-    assert M <= result.margin < M + 0.003  # margin + half the handle's point spacing
+    assert M <= result.margin < M + 0.004  # margin + the handle's point spacing
     inside = points_in_boxes(scene["points"], result.T_cam_gripper, gripper.boxes(result.width),
                              result.margin - 1e-9)
     assert not inside.any(), f"{inside.sum()} points inside the gripper: {scene['labels'][inside]}"
@@ -308,7 +308,9 @@ def test_edge_pull_flush_with_the_door_edge_is_approached_from_the_front():
     assert r.valid, r.reason
     np.testing.assert_allclose(R @ r.approach, [0, 0, 1], atol=1e-6)  # into the front face
     assert 0.012 <= r.width <= 0.012 + 2 * r.margin + 0.003  # across the lip's thickness
-    assert r.depth <= 0.02 - r.margin  # fingertips stop before the front face
+    tip_obj = R @ r.T_cam_gripper[:3, 3] + T_obj_cam[:3, 3]
+    assert 0.8 - r.margin - SETTINGS.depth_step - 2e-3 <= tip_obj[2] <= 0.8 - r.margin
+    # (fingertips stop a margin before the front face, backed off by whole depth steps)
     assert_collision_free(scene, r)
     # with the top face as the only approach there is no grasp, and the reason says why
     r_top = grasp(scene, settings=GraspSettings(max_approaches=1))

@@ -28,9 +28,10 @@ Algorithm (`select_grasp`):
    handle points lie between the fingers. The approach state at each (rotation, depth) is
    the widest opening (up to `max_opening`) that keeps every non-handle point outside the
    gripper; per rotation the depth is the deepest one whose approach state is clear (the
-   insertion backed off until the fingers clear the surface), and the width the smallest
-   clear opening found below it by bisection (to `width_resolution`), checked once more at
-   the returned value.
+   insertion backed off until the fingers clear the surface, and the fingertips stay a
+   margin short of the plane of the approach face, seen or hidden under the handle), and the
+   width the smallest clear opening found below it by bisection (to `width_resolution`),
+   checked once more at the returned value.
 5. Among feasible rotations: widths within `width_tolerance` of the smallest, then the
    geodesic distance of the pose (or of its pi-flipped twin) to `home_orientation`.
 A grasp that collides is never returned: no feasible rotation gives `valid=False` and a reason.
@@ -53,6 +54,8 @@ from vitacman.geometry import (
 )
 from vitacman.perception.gripper import GripperModel
 
+SPACING_NEIGHBOUR = 1  # point spacing = median distance to this nearest neighbour
+
 
 @dataclass(frozen=True)
 class GraspSettings:
@@ -63,8 +66,9 @@ class GraspSettings:
     rotation_step_deg: sampling step of rotations about the approach axis (over 180 degrees);
     margin: clearance added around every gripper box in the collision test;
     spacing_margin: plus this many times the handle's point spacing (median distance of a
-    holdable point to its nearest neighbour): a sparse cloud can put the true surface up to
-    about half a spacing beyond the outermost sample;
+    holdable point to its nearest neighbour): a sparse cloud can put the true surface a
+    spacing or more beyond the outermost sample (pixels at depth edges lose their normals and
+    are dropped);
     width_tolerance: widths this close to the smallest count as minimal (home pose decides);
     width_resolution: bisection stops when the bracket is this narrow;
     normal_radius: surface normals within this distance of the holdable centroid give the
@@ -85,7 +89,7 @@ class GraspSettings:
     depth_step: float = 0.002
     rotation_step_deg: float = 5.0
     margin: float = 0.003
-    spacing_margin: float = 0.5
+    spacing_margin: float = 1.0
     width_tolerance: float = 0.002
     width_resolution: float = 1e-4
     normal_radius: float = 0.06
@@ -292,8 +296,9 @@ def select_grasp(points_cam, normals_cam, movable_mask, holdable_mask,
     # the first that admits a collision-free grasp wins (the handle stands off that face)
     tried = []
     for normal in modes:
+        face = near[unit[near] @ normal >= math.cos(math.radians(settings.mode_window_deg))]
         result = _grasp_along(-normal, points, finite, holdable, unit, normal_ok, g0, gripper,
-                              home, settings)
+                              home, settings, points[face])
         if result.valid:
             return result
         tried.append(result)
@@ -336,13 +341,15 @@ def normal_modes(unit_normals: np.ndarray, window_deg: float, max_modes: int,
 
 
 def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, gripper, home,
-                 settings) -> GraspResult:
-    """The grasp search for one approach axis (unit, camera frame, into the surface)."""
+                 settings, face_points) -> GraspResult:
+    """The grasp search for one approach axis (unit, camera frame, into the surface);
+    face_points: the surface points of that face around the handle (its plane bounds the
+    insertion even where the view does not see the surface under the fingertips)."""
     hold = holdable & finite
     h_all = points[hold]
     spacing = 0.0
     if len(h_all) > 1:
-        nn = knn_indices(h_all, 2)[:, 1]
+        nn = knn_indices(h_all, min(SPACING_NEIGHBOUR + 1, len(h_all)))[:, -1]
         spacing = float(np.median(np.linalg.norm(h_all[nn] - h_all, axis=1)))
     m = settings.margin + settings.spacing_margin * spacing
     g = g0
@@ -411,6 +418,10 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
     y_other = np.where(in_slab & ~is_hold, ay_b, np.inf).min(-1, initial=np.inf)  # (K, D)
     w_open = np.minimum(w_max, 2 * (y_other - t - m) - 1e-9)
     open_ok = (w_open >= 0) & good(np.maximum(w_open, 0.0), in_slab, ay_b, palm_hit)
+    if len(face_points):  # fingertips a margin short of the face's plane (median depth)
+        plane = float(np.median((face_points - g) @ approach))
+        w_open = np.where((depths <= plane - m)[None, :], w_open, -1.0)
+        open_ok &= (depths <= plane - m)[None, :]
     feasible = open_ok.any(1)
     if not feasible.any():
         return _invalid(_why_not(gripper, m, settings, Q, is_hold, w_open, palm_hit,
