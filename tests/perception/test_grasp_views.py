@@ -1,5 +1,6 @@
 """Grasp selection on rendered views of generated objects: for every visible handle the grasp
-is valid, collision-free against the whole cloud, and its grasp point lies on the handle."""
+is valid, collision-free against the whole cloud, and its grasp point lies on the handle; a
+re-render of the same view at 4x the pixels checks it against the surface between samples."""
 
 import numpy as np
 import pytest
@@ -17,7 +18,8 @@ MIN_SURFACE_POINTS = 30  # ... on a part whose surface around it is seen too
 
 @pytest.fixture(scope="module")
 def rendered_views(tmp_path_factory):
-    """(category, part id, sample) for every visible handle in a few views per object."""
+    """(category, part id, sample, dense points, dense holdable) for every visible handle in a
+    few views per object; the dense cloud is the same view rendered at twice the resolution."""
     from omegaconf import OmegaConf
 
     from vitacman.assets.catalog import build_catalog
@@ -29,6 +31,7 @@ def rendered_views(tmp_path_factory):
     except sim.RenderingUnavailable as err:
         pytest.skip(str(err))
     settings = sim.RenderSettings(width=400, height=300)
+    dense_settings = sim.RenderSettings(width=800, height=600)
     sim.configure_renderer(settings)
     out = tmp_path_factory.mktemp("grasp_assets")
     cfg = compose("assets", [f"assets.output_dir={out}", "assets.per_category=1",
@@ -41,6 +44,7 @@ def rendered_views(tmp_path_factory):
     for entry in read_index(result.index_json):
         model = entry.model
         scene = sim.ArticulatedScene(model, settings)
+        dense_scene = sim.ArticulatedScene(model, dense_settings)
         cams = sim.sample_cameras(scene.bounds(), VIEWS_PER_OBJECT, rng, sim.CameraSampling())
         for T in cams:
             qpos = sim.sample_joint_state(model, rng, sim.JointSampling("partial"))
@@ -48,6 +52,7 @@ def rendered_views(tmp_path_factory):
                                         sim.ViewSettings(max_points=30000, min_visible_points=50))
             if sample is None:
                 continue
+            dense = None
             for k in range(1, len(model.movable_parts) + 1):
                 hold = sample["holdable"] == k
                 if hold.sum() < MIN_HANDLE_POINTS:
@@ -56,15 +61,19 @@ def rendered_views(tmp_path_factory):
                 surface = (sample["movable"] == k) & ~hold
                 near = np.linalg.norm(sample["points"][surface] - g0, axis=1) < 0.06
                 if near.sum() >= MIN_SURFACE_POINTS:
-                    cases.append((model.category, k, sample))
+                    if dense is None:
+                        dense, _ = sim.render_view(dense_scene, qpos, T, rng, sim.ViewSettings(
+                            max_points=10 ** 7, min_visible_points=50))
+                    cases.append((model.category, k, sample, dense["points"].astype(np.float64),
+                                  dense["holdable"]))
     assert len(cases) >= 10, "too few visible handles rendered"
     return cases
 
 
 def test_every_visible_handle_gets_a_collision_free_grasp_on_the_handle(rendered_views):
     gripper, settings = GripperModel(), GraspSettings()
-    failures = []
-    for category, k, s in rendered_views:
+    failures, dense_hits = [], []
+    for category, k, s, dense_points, dense_holdable in rendered_views:
         r = grasp_for_part(s, k, gripper, np.eye(3), settings)
         if not r.valid:
             failures.append(f"{category} part {k}: {r.reason}")
@@ -88,4 +97,12 @@ def test_every_visible_handle_gets_a_collision_free_grasp_on_the_handle(rendered
                    & (np.abs(q[:, 1]) < r.width / 2) & (q[:, 2] <= 0)
                    & (q[:, 2] >= -gripper.finger_length))
         assert between.sum() >= settings.min_enclosed_points
+        # against the dense re-render (zero margin): nothing but the handle ever intrudes
+        inside = points_in_boxes(dense_points, r.T_cam_gripper, gripper.boxes(r.width), 0.0)
+        assert not (inside & (dense_holdable != k)).any(), f"{category} part {k}"
+        dense_hits.append(int(inside.sum()))
     assert not failures, "\n".join(failures)
+    # the margin covers the surface between samples in most views; where a handle is seen by
+    # only a few pixels across, the dense view can still find it inside the fingers
+    clean = np.mean(np.array(dense_hits) == 0)
+    assert clean >= 0.8, f"dense re-render finds the handle inside the fingers: {dense_hits}"
