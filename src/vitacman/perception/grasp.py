@@ -290,8 +290,9 @@ def select_grasp(points_cam, normals_cam, movable_mask, holdable_mask,
     modes = normal_modes(unit[near], settings.mode_window_deg, settings.max_approaches,
                          settings.min_mode_fraction, settings.min_mode_normals)
     if not modes:
-        return _invalid("the movable-surface normals around the handle have no mean direction",
-                        grasp_point=g0)
+        return _invalid(f"the {len(near)} movable-surface normals around the handle have no "
+                        f"dominant direction (a mode needs {settings.min_mode_normals} of them "
+                        f"within {settings.mode_window_deg:g} deg)", grasp_point=g0)
     # each dominant normal direction of the surface (by support) is an approach candidate:
     # the first that admits a collision-free grasp wins (the handle stands off that face)
     tried = []
