@@ -2,8 +2,8 @@
 published size (conf/model/flownet.yaml).
 
 Prints, for an 8192-point cloud: inference milliseconds (batch 1, median of repeats) and the
-peak memory of that forward pass (GPU: the allocator's peak; CPU: the growth of a fresh
-process's peak resident set over building the net), training samples per
+peak memory of that forward pass over what was held before it (GPU: the allocator's peak; CPU:
+the C heap sampled around every module), training samples per
 second (forward + backward + AdamW on batches of `--batch` clouds, 8192 points each unless
 `--points`), and the ratios published/tiny; plus the vectorised ball query against a
 brute-force per-centroid loop on the same cloud, measured in the same run.
@@ -14,10 +14,8 @@ brute-force per-centroid loop on the same cloud, measured in the same run.
 from __future__ import annotations
 
 import argparse
-import resource
+import ctypes
 import statistics
-import subprocess
-import sys
 import time
 
 import torch
@@ -75,32 +73,45 @@ def train_samples_per_s(size: str, n: int, batch: int, steps: int) -> float:
     return batch / timed(step, steps)
 
 
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [(name, ctypes.c_size_t) for name in (
+        "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
+        "fordblks", "keepcost")]
+
+
+def _heap_bytes() -> int:
+    """Bytes the C heap holds now (glibc mallinfo2: in-use arena + mmapped blocks)."""
+    libc = ctypes.CDLL(None)
+    libc.mallinfo2.restype = _MallInfo2
+    info = libc.mallinfo2()
+    return info.uordblks + info.hblkhd
+
+
 def peak_memory_mib(size: str, n: int) -> float:
-    """Peak memory of one batch-1 forward: the CUDA allocator's peak on a GPU; on CPU the peak
-    resident set of a fresh process that builds the net and runs the forward, minus that of
-    one that only imports torch and builds the net (so: activations of the forward)."""
+    """Peak memory of one batch-1 forward above what was held before it: the CUDA allocator's
+    peak on a GPU; on CPU the C heap (glibc) sampled before and after every module's forward
+    (the big transients, the centroid-to-point distance matrices, are alive then)."""
     if torch.cuda.is_available():
         net = build_flownet(net_config(size)).cuda().eval()
         points, normals, mask, _ = (x.cuda() for x in cloud(1, n))
         torch.cuda.reset_peak_memory_stats()
+        base = torch.cuda.memory_allocated()
         with torch.no_grad():
             net(points, normals, mask)
-        return torch.cuda.max_memory_allocated() / 2**20
-    rss = []
-    for forward in ("0", "1"):
-        out = subprocess.run([sys.executable, __file__, "--memory-of", size, "--points", str(n),
-                              "--forward", forward], capture_output=True, text=True, check=True)
-        rss.append(float(out.stdout.strip().splitlines()[-1]))
-    return rss[1] - rss[0]
-
-
-def _memory_child(size: str, n: int, forward: bool) -> None:
+        return (torch.cuda.max_memory_allocated() - base) / 2**20
     net = build_flownet(net_config(size)).eval()
     points, normals, mask, _ = cloud(1, n)
-    if forward:
-        with torch.no_grad():
-            net(points, normals, mask)
-    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    samples = []
+    hooks = [m.register_forward_hook(lambda *_: samples.append(_heap_bytes()))
+             for m in net.modules()]
+    hooks += [m.register_forward_pre_hook(lambda *_: samples.append(_heap_bytes()))
+              for m in net.modules()]
+    base = _heap_bytes()
+    with torch.no_grad():
+        net(points, normals, mask)
+    for h in hooks:
+        h.remove()
+    return (max(samples) - base) / 2**20
 
 
 def ball_query_loop(xyz, centroids, radius, nsample):
@@ -121,11 +132,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=4)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=None)
-    parser.add_argument("--memory-of", default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--forward", default="1", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.memory_of:
-        return _memory_child(args.memory_of, args.points, args.forward == "1")
     if args.threads:
         torch.set_num_threads(args.threads)
     n = args.points
