@@ -4,3 +4,4 @@ defaults:
 
 name: no_normal
 checkpoint: null          # vitacman-train model=flownet_no_normal
+model: flownet_no_normal

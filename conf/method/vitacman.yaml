@@ -2,7 +2,10 @@
 # grasp point -> vMF fit -> Fréchet mean.
 name: vitacman
 flow_source: network      # network | ground_truth | null
-checkpoint: null          # the trained flow net (vitacman-train model=flownet)
+checkpoint: null          # the trained net: outputs/train/.../checkpoints/best.ckpt
+model: flownet            # the checkpoint must hold this model
+num_points: 8192          # points per network pass (the training density)
+seed: ${seed}             # deals the view's points into passes
 estimator:
   _target_: vitacman.direction.VitacmanEstimator
   k: 16                    # neighbours per local fit

@@ -157,3 +157,33 @@ def test_seed_multirun_is_aggregated(test_split, tmp_path):
     means = [r["grasps"]["centroid"]["methods"]["oracle"]["mean_deg"] for r in runs]
     assert oracle["runs"] == 2 and oracle["mean_of_means"] == pytest.approx(np.mean(means))
     assert "oracle" in (sweep / "aggregate.md").read_text()
+
+
+def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):
+    """A flow net checkpoint (here an untrained tiny one, exported in the released format) runs
+    as the `vitacman` method on every part; a checkpoint of another model is refused."""
+    import torch
+
+    from vitacman.config import compose
+    from vitacman.models.lightning import build_net
+
+    tiny = {"in_features": ["mask", "normals"], "head": [16], "dropout": 0.0,
+            "sa": [{"npoint_ratio": 4, "radii": [0.05, 0.1], "nsamples": [8, 8],
+                    "mlps": [[8], [8]]}] * 4, "fp": [[16], [16], [16], [16]]}
+    config = {"name": "flownet", "kind": "vitacman", "net": tiny}
+    ckpt = tmp_path / "model.pt"
+    torch.save({"model": build_net(config).state_dict(), "name": "flownet", "config": config},
+               ckpt)
+    cfg = OmegaConf.to_container(compose("eval", [f"eval.methods.vitacman.checkpoint={ckpt}",
+                                                  "eval.methods.vitacman.num_points=1024"])
+                                 .eval.methods, resolve=True)
+    methods, skipped = build_methods(cfg)
+    assert "vitacman" in [m.name for m in methods] and "vitacman" not in skipped
+    vitacman = next(m for m in methods if m.name == "vitacman")
+    records, _ = ev.run_methods(test_split, [vitacman], progress=False)
+    outcomes = [("centroid", "vitacman") in r["errors"] or ("centroid", "vitacman") in r["failures"]
+                for r in records]
+    assert records and all(outcomes)  # an error or a counted failure on every part
+    cfg["flowbot3d"]["checkpoint"] = str(ckpt)  # holds a flownet, not a flowbot3d
+    with pytest.raises(ValueError, match="flowbot3d"):
+        build_methods(cfg)
