@@ -1,5 +1,5 @@
-# The capture front half of vitacman-infer (vitacman.capture); add `- capture: default` to a
-# primary config's defaults, or `+capture=default` on the command line.
+# The capture front half of vitacman-infer (vitacman.capture), in infer.yaml's defaults:
+#   vitacman-infer capture.color=c.png capture.depth=d.png capture.camera=CameraParam.ini
 color: ???              # colour image, PNG or JPG (8-bit)
 depth: ???              # depth image, 16-bit PNG in millimetres (0 = no measurement)
 camera: ???             # Orbbec .ini export or plain JSON intrinsics (vitacman.capture.orbbec)

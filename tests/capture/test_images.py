@@ -91,7 +91,7 @@ def test_capture_config_group_runs_the_front_half(capture_files):
     from vitacman.config import compose
 
     color, depth, camera, rgb, _ = capture_files
-    cfg = compose("infer", ["+capture=default", f"capture.color={color}",
+    cfg = compose("infer", [f"capture.color={color}",
                             f"capture.depth={depth}", f"capture.camera={camera}",
                             "capture.edge_threshold=0"])
     frame = frame_from_config(OmegaConf.to_container(cfg.capture, resolve=True))
