@@ -6,17 +6,13 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from vitacman.assets.catalog import build_catalog
+from vitacman.assets.catalog import procedural_catalog
 from vitacman.config import compose
 
 
-def make_index(root: Path, categories: str, per_category: int) -> Path:
-    """Procedural objects of the given categories ("[a,b]") and their asset index."""
-    cfg = compose("assets", [f"assets.output_dir={root}", f"assets.per_category={per_category}",
-                             f"assets.categories={categories}", "assets.progress=false"])
-    result = build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
-                           OmegaConf.to_container(cfg.split, resolve=True), 0)
-    return Path(result.index_json)
+def make_index(root: Path, categories: list[str], per_category: int) -> Path:
+    """Procedural objects of the given categories and their asset index."""
+    return Path(procedural_catalog(root, categories, per_category).index_json)
 
 
 def build_config(index: Path, root: Path, *overrides: str) -> tuple[dict, dict]:

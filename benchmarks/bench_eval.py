@@ -19,7 +19,7 @@ from vitacman.eval import direction as ev
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        index = make_index(tmp / "assets", "[door,table]", 1)
+        index = make_index(tmp / "assets", ["door", "table"], 1)
         dataset, render = build_config(index, tmp / "ds", "dataset.n_shards=1",
                                        "dataset.views_per_object=6", "render.width=320",
                                        "render.height=240")

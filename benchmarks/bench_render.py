@@ -64,7 +64,7 @@ def builder_views_per_second(index: Path, root: Path, workers: int, views: int) 
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        index = make_index(tmp / "assets", "[storage_furniture,microwave]", 2)
+        index = make_index(tmp / "assets", ["storage_furniture", "microwave"], 2)
         raster, raster_full = time_views(index, "default", 1, 8)
         print("SAPIEN rendering, 640x480, storage furniture, 2 CPU cores (lavapipe without GPU)")
         print(f"  raster:          {raster:6.3f} s/view render, {raster_full:6.3f} s/view labelled"

@@ -26,3 +26,14 @@ def partnet_dir():
     if not (folder / "mobility.urdf").exists():
         pytest.skip(f"PartNet-Mobility fixture not found at {folder} (set VITACMAN_PARTNET_DIR)")
     return folder
+
+
+@pytest.fixture(scope="session")
+def renderer():
+    """Skip cleanly when SAPIEN has no rendering device (no GPU and no software driver)."""
+    sim = pytest.importorskip("vitacman.sim")
+    try:
+        sim.check_rendering()
+    except sim.RenderingUnavailable as err:
+        pytest.skip(str(err))
+    return sim

@@ -13,18 +13,11 @@ def synthetic(tmp_path_factory):
         sim.check_rendering()
     except sim.RenderingUnavailable as err:
         pytest.skip(str(err))
-    from omegaconf import OmegaConf
-
-    from vitacman.assets.catalog import build_catalog
+    from vitacman.assets.catalog import procedural_catalog
     from vitacman.assets.index import read_index
     from vitacman.capture.synthetic import render_synthetic_capture, write_synthetic_capture
-    from vitacman.config import compose
 
-    cfg = compose("assets", [f"assets.output_dir={tmp_path_factory.mktemp('assets')}",
-                             "assets.per_category=1", "assets.categories=[storage_furniture]",
-                             "assets.progress=false"])
-    result = build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
-                           OmegaConf.to_container(cfg.split, resolve=True), 0)
+    result = procedural_catalog(tmp_path_factory.mktemp("assets"), ["storage_furniture"])
     model = read_index(result.index_json)[0].model
     qpos = np.array([0.6 * p.upper + 0.4 * p.lower for p in model.movable_parts])
     probe = sim.ArticulatedScene(model, sim.RenderSettings(width=16, height=16))

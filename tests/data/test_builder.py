@@ -10,27 +10,17 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from vitacman.assets.catalog import build_catalog
+from vitacman.assets.catalog import build_catalog, procedural_catalog
 from vitacman.config import compose
 from vitacman.data import ShardReader, read_manifest
 from vitacman.data.builder import run_build, shard_paths
 
-sim = pytest.importorskip("vitacman.sim")
-
 
 @pytest.fixture(scope="module")
-def asset_index(tmp_path_factory) -> Path:
+def asset_index(tmp_path_factory, renderer) -> Path:
     """Two procedural objects, a training and a held-out category; rendering must work."""
-    try:
-        sim.check_rendering()
-    except sim.RenderingUnavailable as err:
-        pytest.skip(str(err))
     out = tmp_path_factory.mktemp("assets")
-    cfg = compose("assets", [f"assets.output_dir={out}", "assets.per_category=1",
-                             "assets.categories=[microwave,door]", "assets.progress=false"])
-    result = build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
-                           OmegaConf.to_container(cfg.split, resolve=True), 0)
-    return Path(result.index_json)
+    return Path(procedural_catalog(out, ["microwave", "door"]).index_json)
 
 
 def tiny(index: Path, root: Path, **overrides):
@@ -140,13 +130,9 @@ def test_parallel_shards_with_joblib_then_merge(asset_index, tmp_path):
     assert manifest["counts"]["total"] == 4 and len(manifest["shards"]) == 2
 
 
-def test_partnet_mobility_object_builds_with_handles_labelled(partnet_dir, tmp_path):
+def test_partnet_mobility_object_builds_with_handles_labelled(partnet_dir, tmp_path, renderer):
     from pycocotools.coco import COCO
 
-    try:
-        sim.check_rendering()
-    except sim.RenderingUnavailable as err:
-        pytest.skip(str(err))
     cfg = compose("assets", ["assets.source=partnet_mobility",
                              f"assets.partnet_dir={partnet_dir.parent}",
                              f"assets.output_dir={tmp_path / 'assets'}", "assets.progress=false"])

@@ -14,8 +14,6 @@ from vitacman.eval.methods import build_methods
 from vitacman.eval.stats import paired_test, stars, summarize
 from vitacman.geometry import axis_angle_to_matrix
 
-sim = pytest.importorskip("vitacman.sim")
-
 
 def test_statistics_equal_scipy_and_hand_computation():
     ours = np.array([3.0, 5.5, 2.0, 8.0, 4.5, 6.0, 1.0, 7.5])
@@ -36,21 +34,14 @@ def test_statistics_equal_scipy_and_hand_computation():
 
 
 @pytest.fixture(scope="module")
-def test_split(tmp_path_factory):
+def test_split(tmp_path_factory, renderer):
     """A built dataset of two held-out objects: a door (revolute) and a table (drawers)."""
-    from vitacman.assets.catalog import build_catalog
+    from vitacman.assets.catalog import procedural_catalog
     from vitacman.config import compose
     from vitacman.data.builder import run_build
 
-    try:
-        sim.check_rendering()
-    except sim.RenderingUnavailable as err:
-        pytest.skip(str(err))
     tmp = tmp_path_factory.mktemp("eval")
-    acfg = compose("assets", [f"assets.output_dir={tmp / 'assets'}", "assets.per_category=1",
-                              "assets.categories=[door,table]", "assets.progress=false"])
-    index = build_catalog(OmegaConf.to_container(acfg.assets, resolve=True),
-                          OmegaConf.to_container(acfg.split, resolve=True), 0).index_json
+    index = procedural_catalog(tmp / "assets", ["door", "table"]).index_json
     bcfg = compose("build", [f"dataset.root={tmp / 'ds'}", f"dataset.assets_index={index}",
                              "dataset.n_shards=1", "dataset.views_per_object=3",
                              "dataset.max_points=4096", "render.width=200", "render.height=150"])

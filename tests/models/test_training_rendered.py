@@ -20,20 +20,12 @@ sim = pytest.importorskip("vitacman.sim")
 
 
 @pytest.fixture(scope="module")
-def rendered_dataset(tmp_path_factory) -> Path:
-    from vitacman.assets.catalog import build_catalog
+def rendered_dataset(tmp_path_factory, renderer) -> Path:
+    from vitacman.assets.catalog import procedural_catalog
     from vitacman.data.builder import run_build
 
-    try:
-        sim.check_rendering()
-    except sim.RenderingUnavailable as err:
-        pytest.skip(str(err))
     assets = tmp_path_factory.mktemp("assets")
-    cfg = compose("assets", [f"assets.output_dir={assets}", "assets.per_category=3",
-                             "assets.categories=[microwave,storage_furniture]",
-                             "assets.progress=false"])
-    index = build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
-                          OmegaConf.to_container(cfg.split, resolve=True), 0).index_json
+    index = procedural_catalog(assets, ["microwave", "storage_furniture"], 3).index_json
     root = tmp_path_factory.mktemp("rendered")
     cfg = compose("build", [f"dataset.root={root}", f"dataset.assets_index={index}",
                             "render.width=160", "render.height=120", "dataset.n_shards=1",

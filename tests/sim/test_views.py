@@ -38,18 +38,11 @@ def fixture_view(fixture_scene):
 @pytest.fixture(scope="module")
 def drawer_scene_view(tmp_path_factory):
     """A procedural storage furniture with two drawers (prismatic joints), half open."""
-    from omegaconf import OmegaConf
-
-    from vitacman.assets.catalog import build_catalog
-    from vitacman.config import compose
+    from vitacman.assets.catalog import procedural_catalog
+    from vitacman.assets.index import read_index
 
     settings = _renderer()
-    cfg = compose("assets", [f"assets.output_dir={tmp_path_factory.mktemp('drawers')}",
-                             "assets.per_category=1", "assets.categories=[storage_furniture]",
-                             "assets.progress=false"])
-    result = build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
-                           OmegaConf.to_container(cfg.split, resolve=True), 0)
-    from vitacman.assets.index import read_index
+    result = procedural_catalog(tmp_path_factory.mktemp("drawers"), ["storage_furniture"])
 
     model = read_index(result.index_json)[0].model
     assert set(model.joint_types) == {"prismatic"}  # seed 0 draws a chest of drawers

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -147,3 +147,19 @@ def build_catalog(assets: Mapping, split: Mapping, seed: int) -> CatalogResult:
     info = {"source": assets["source"], "seed": int(seed), "split": dict(split), "counts": counts}
     index_json, index_csv = write_index(output_dir, entries, info)
     return CatalogResult(output_dir, index_json, index_csv, counts, skipped)
+
+
+def procedural_catalog(output_dir: str | Path, categories: Sequence[str], per_category: int = 1,
+                       seed: int = 0, split: str = "paper") -> CatalogResult:
+    """`vitacman-assets` with the project's default generator ranges and split, in one call:
+    `per_category` procedural objects of each category into `output_dir` (tests, benchmarks)."""
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+
+    cfg = compose("assets", [f"assets.output_dir={output_dir}", f"split={split}",
+                             f"assets.per_category={per_category}",
+                             f"assets.categories=[{','.join(categories)}]",
+                             "assets.progress=false"])
+    return build_catalog(OmegaConf.to_container(cfg.assets, resolve=True),
+                         OmegaConf.to_container(cfg.split, resolve=True), seed)
