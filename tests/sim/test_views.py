@@ -8,21 +8,19 @@ from vitacman.geometry import apply_transform, joint_direction, joint_transform,
 sim = pytest.importorskip("vitacman.sim")
 
 
-def _renderer():
-    try:
-        sim.check_rendering()
-    except sim.RenderingUnavailable as err:
-        pytest.skip(str(err))
+@pytest.fixture(scope="module")
+def settings(renderer):
+    """320x240 rasterisation, once a rendering device is known to exist."""
     settings = sim.RenderSettings(width=320, height=240)
     sim.configure_renderer(settings)
     return settings
 
 
 @pytest.fixture(scope="module")
-def fixture_scene(partnet_dir):
+def fixture_scene(partnet_dir, settings):
     from vitacman.assets import load_object
 
-    return sim.ArticulatedScene(load_object(partnet_dir), _renderer())
+    return sim.ArticulatedScene(load_object(partnet_dir), settings)
 
 
 @pytest.fixture(scope="module")
@@ -36,12 +34,11 @@ def fixture_view(fixture_scene):
 
 
 @pytest.fixture(scope="module")
-def drawer_scene_view(tmp_path_factory):
+def drawer_scene_view(tmp_path_factory, settings):
     """A procedural storage furniture with two drawers (prismatic joints), half open."""
     from vitacman.assets.catalog import procedural_catalog
     from vitacman.assets.index import read_index
 
-    settings = _renderer()
     result = procedural_catalog(tmp_path_factory.mktemp("drawers"), ["storage_furniture"])
 
     model = read_index(result.index_json)[0].model

@@ -14,6 +14,8 @@ import numpy as np
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
+
 
 def aggregate_runs(result_files: list[Path]) -> dict:
     """{grasp: {method: {runs, mean_of_means, std_of_means, min, max}}} over results.json files."""
@@ -56,6 +58,6 @@ class AggregateSeeds(Callback):
         if not files:
             return
         agg = aggregate_runs(files)
-        (sweep / "aggregate.json").write_text(json.dumps(agg, indent=2))
-        (sweep / "aggregate.md").write_text(aggregate_markdown(agg))
+        write_json_atomic(sweep / "aggregate.json", agg)
+        write_bytes_atomic(sweep / "aggregate.md", aggregate_markdown(agg).encode())
         print(f"aggregated {len(files)} runs into {sweep / 'aggregate.md'}")

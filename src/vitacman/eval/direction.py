@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from vitacman.data import ViewDataset
+from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.direction import DirectionEstimator
 from vitacman.eval.plots import violin_plot
 from vitacman.eval.stats import paired_test, stars, summarize
@@ -215,21 +215,15 @@ def per_sample_csv(records: list[dict], names: list[str]) -> str:
     return buf.getvalue()
 
 
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 def write_outputs(out_dir: Path, records: list[dict], results: dict, names: list[str],
                   skipped: dict[str, str]) -> dict[str, Path]:
     """results.json, per_sample.csv, table.md and one violin plot per grasp point."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {"results": out_dir / "results.json", "per_sample": out_dir / "per_sample.csv",
              "table": out_dir / "table.md"}
-    _write_text(paths["results"], json.dumps({**results, "skipped_methods": skipped}, indent=2))
-    _write_text(paths["per_sample"], per_sample_csv(records, names))
-    _write_text(paths["table"], markdown_table(results, names, skipped))
+    write_json_atomic(paths["results"], {**results, "skipped_methods": skipped})
+    write_bytes_atomic(paths["per_sample"], per_sample_csv(records, names).encode())
+    write_bytes_atomic(paths["table"], markdown_table(results, names, skipped).encode())
     reference = results["reference"]
     for grasp in GRASPS:
         errors = {n: _errors(records, grasp, n) for n in names}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -10,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from vitacman.data._atomic import write_bytes_atomic  # noqa: E402
 from vitacman.eval.stats import stars  # noqa: E402
 
 
@@ -49,9 +51,7 @@ def violin_plot(errors: dict[str, np.ndarray], reference: str | None, p_values: 
     ax.set_ylim(bottom=0)
     ax.set_title(title)
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=150)
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=150)
     plt.close(fig)
-    tmp.replace(path)
-    return path
+    return write_bytes_atomic(path, png.getvalue())

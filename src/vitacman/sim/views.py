@@ -46,6 +46,7 @@ def render_view(scene: ArticulatedScene, qpos: np.ndarray, T_world_cam: np.ndarr
     poses_zero = scene.link_poses()
     scene.set_qpos(qpos)
     poses = scene.link_poses()
+    inv_poses = {name: np.linalg.inv(T) for name, T in poses.items()}
     frame = scene.render(T_world_cam)
     movable_image, holdable_image = scene.part_images(frame["entity"])
     normals, normal_ok = normals_from_points(frame["points_cam"], frame["depth"] > 0,
@@ -83,7 +84,7 @@ def render_view(scene: ArticulatedScene, qpos: np.ndarray, T_world_cam: np.ndarr
         for name in np.unique(link_of_point):
             if not name:
                 continue
-            T = moved[name] @ np.linalg.inv(poses[name])  # world motion of this link
+            T = moved[name] @ inv_poses[name]  # world motion of this link
             if np.abs(T - np.eye(4)).max() < 1e-9:
                 continue  # a link that does not move with joint k: exactly zero flow
             rows = link_of_point == name
