@@ -98,38 +98,34 @@ def train(cfg: DictConfig) -> None:
     print(f"  weights: {result.weights}; config: {result.checkpoint_dir / 'config.yaml'}")
 
 
+# eval=<name> -> the module whose `run_eval(cfg, out_dir) -> str` (a printable summary) runs it
+EVALUATORS = {"direction": "vitacman.eval.direction",
+              "detection": "vitacman.eval.detection",
+              "rollout": "vitacman.eval.rollout"}
+
+
 @hydra.main(config_name="eval", **_MAIN)
 def evaluate(cfg: DictConfig) -> None:
     """Evaluate direction estimators, the detector or tactile rollouts."""
+    import importlib
+
     from hydra.core.hydra_config import HydraConfig
-    from hydra.utils import instantiate
-    from omegaconf import OmegaConf
 
-    if cfg.eval.name != "direction":
-        _not_yet("vitacman-eval", f"eval={cfg.eval.name}")
-    from vitacman.eval import direction
-    from vitacman.eval.methods import build_methods
-
-    out_dir = Path(HydraConfig.get().runtime.output_dir)
-    methods_cfg = OmegaConf.to_container(cfg.eval.methods, resolve=True)
+    if cfg.eval.name not in EVALUATORS:
+        _fail("vitacman-eval", ValueError(f"unknown eval={cfg.eval.name}; "
+                                          f"known: {', '.join(sorted(EVALUATORS))}"))
     try:
-        methods, skipped = build_methods(methods_cfg)
-        dataset = direction.open_split(Path(cfg.eval.dataset), cfg.eval.split)
-    except (FileNotFoundError, ValueError) as err:
+        module = importlib.import_module(EVALUATORS[cfg.eval.name])
+    except ModuleNotFoundError as err:
+        if err.name != EVALUATORS[cfg.eval.name]:
+            raise
+        _not_yet("vitacman-eval", f"eval={cfg.eval.name}")
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        summary = module.run_eval(cfg, out_dir)
+    except (FileNotFoundError, ValueError) as err:  # missing dataset, checkpoint, bad config
         _fail("vitacman-eval", err)
-    names = [m.name for m in methods]
-    reference = cfg.eval.reference if cfg.eval.reference in names else None
-    records, seconds = direction.run_methods(dataset, methods, cfg.eval.min_points,
-                                             bool(cfg.eval.progress))
-    results = {**direction.analyse(records, names, reference),
-               "seconds": seconds, "parts": len(records)}
-    paths = direction.write_outputs(out_dir, records, results, names, skipped)
-    for logger in (instantiate(c) for c in cfg.logger.values()):
-        logger.log_metrics(direction.metrics_for_logger(results))
-        logger.save()
-    print((out_dir / "table.md").read_text())
-    print(f"vitacman-eval: {len(records)} parts; outputs in {out_dir}: "
-          + ", ".join(p.name for p in paths.values()))
+    print(summary)
 
 
 @hydra.main(config_name="infer", **_MAIN)

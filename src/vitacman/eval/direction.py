@@ -258,3 +258,25 @@ def metrics_for_logger(results: dict) -> dict[str, float]:
             if p["p_t"] is not None:
                 flat[f"direction/{grasp}/{pair}/p_t"] = p["p_t"]
     return flat
+
+
+def run_eval(cfg, out_dir: Path) -> str:
+    """`vitacman-eval eval=direction`: run, analyse, write the outputs, log; the table + paths."""
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    from vitacman.eval.methods import build_methods
+
+    methods, skipped = build_methods(OmegaConf.to_container(cfg.eval.methods, resolve=True))
+    dataset = open_split(Path(cfg.eval.dataset), cfg.eval.split)
+    names = [m.name for m in methods]
+    reference = cfg.eval.reference if cfg.eval.reference in names else None
+    records, seconds = run_methods(dataset, methods, cfg.eval.min_points, bool(cfg.eval.progress))
+    results = {**analyse(records, names, reference), "seconds": seconds, "parts": len(records)}
+    paths = write_outputs(out_dir, records, results, names, skipped)
+    for logger in (instantiate(c) for c in (cfg.get("logger") or {}).values()):
+        logger.log_metrics(metrics_for_logger(results))
+        logger.save()
+    return ((out_dir / "table.md").read_text()
+            + f"\nvitacman-eval: {len(records)} parts; outputs in {out_dir}: "
+            + ", ".join(p.name for p in paths.values()))

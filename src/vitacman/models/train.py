@@ -27,11 +27,21 @@ class TrainResult:
     is_global_zero: bool = True   # False on the other DDP ranks (they report nothing)
 
 
-def build_module(cfg: DictConfig) -> FlowModule:
+def module_class(kind: str) -> type[pl.LightningModule]:
+    """The LightningModule of a model kind (`model.kind` in conf/model/*.yaml)."""
+    if kind == "detector":
+        from vitacman.models.detector.lightning import DetectorModule
+        return DetectorModule
+    return FlowModule
+
+
+def build_module(cfg: DictConfig) -> pl.LightningModule:
+    """The LightningModule of `cfg.model`: `name`, `kind`, `net` and its optional
+    `optim`, `metrics`, `loss` sections as plain dicts (checkpoints hold no OmegaConf)."""
     model = OmegaConf.to_container(cfg.model, resolve=True)
-    return FlowModule(model={k: model[k] for k in ("name", "kind", "net")},
-                      optim=model.get("optim"), metrics=model.get("metrics"),
-                      loss=model.get("loss"))
+    return module_class(model.get("kind", "vitacman"))(
+        model={k: model[k] for k in ("name", "kind", "net")}, optim=model.get("optim"),
+        metrics=model.get("metrics"), loss=model.get("loss"))
 
 
 def resolved(cfg: DictConfig) -> DictConfig:
@@ -72,8 +82,9 @@ def run_training(cfg: DictConfig) -> TrainResult:
     best = Path(checkpoint.best_model_path or checkpoint.last_model_path)
     weights = ckpt_dir / "model.pt"
     if trainer.is_global_zero:
-        export_weights(FlowModule.load_from_checkpoint(best, map_location="cpu",
-                                                       weights_only=True), weights)
+        cls = module_class(cfg.model.get("kind", "vitacman"))
+        export_weights(cls.load_from_checkpoint(best, map_location="cpu", weights_only=True),
+                       weights)
     score = checkpoint.best_model_score
     return TrainResult(ckpt_dir, best, Path(checkpoint.last_model_path), weights,
                        None if score is None else float(score), trainer.is_global_zero)
