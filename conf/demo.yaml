@@ -1,4 +1,10 @@
-# Primary config of vitacman-demo.
+# Primary config of vitacman-demo: the whole pipeline on procedural objects, one report.
+#   make demo                      (= vitacman-demo; ~20 min on 2 CPU cores, no download)
+#   vitacman-demo demo.force=true  (rebuild every stage instead of reusing finished ones)
+#   vitacman-demo seed=1           (another seed: its own folder)
+#   vitacman-demo demo.train.overrides='[trainer.max_epochs=30]'   (any option of a stage)
+# Every stage is a vitacman entry point run with the overrides below; the report lists the
+# exact commands. Stage folders live under demo.root and are reused when re-run unchanged.
 defaults:
   - paths: default
   - hydra: default
@@ -7,3 +13,21 @@ defaults:
 
 task_name: demo
 seed: 0
+
+demo:
+  root: ${paths.output_dir}/demo/seed${seed}
+  force: false                 # true: run every stage again
+  assets:                      # vitacman-assets: the eight categories, paper split
+    per_category: 3
+    overrides: []
+  dataset:                     # vitacman-build
+    overrides: [dataset=smoke, dataset.views_per_object=8, dataset.max_objects_per_split_category=null]
+  train:                       # vitacman-train, one run per model
+    models: [flownet, flownet_no_normal, flowbot3d]
+    experiment: flownet_smoke
+    num_points: 1024           # the training density; the direction methods use it too
+    overrides: [trainer.max_epochs=15]
+  direction:                   # vitacman-eval eval=direction
+    overrides: []
+  rollout:                     # vitacman-eval eval=rollout
+    overrides: []

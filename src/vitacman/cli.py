@@ -137,4 +137,14 @@ def infer(cfg: DictConfig) -> None:
 @hydra.main(config_name="demo", **_MAIN)
 def demo(cfg: DictConfig) -> None:
     """Run the whole pipeline on the built-in default and write a report."""
-    _not_yet("vitacman-demo", "the end-to-end demo")
+    from vitacman.demo import StageFailed, run_demo
+
+    try:
+        result = run_demo(cfg)
+    except (StageFailed, ValueError) as err:
+        _fail("vitacman-demo", err)
+    reused = sum(r.reused for r in result.records)
+    print(f"vitacman-demo: done in {result.seconds / 60:.1f} min ({reused} of "
+          f"{len(result.records)} stages reused)")
+    print(f"  report: {result.report_md}")
+    print(f"          {result.report_html} (images inline)")

@@ -1,0 +1,107 @@
+"""`vitacman-demo`: the whole of Vi-TacMan on procedural objects, stage after stage, one report.
+
+Stages (folders under `demo.root`, each a cached `Stage`):
+  assets                 procedural objects of the eight categories (paper split by category)
+  dataset                rendered views (training categories train/val, held-out test)
+  train_<model>          the flow net, the no-normal ablation and FlowBot3D (CSV-logged)
+  direction              the direction table on the held-out categories: five methods,
+                         paired one-sided tests, violin plot
+  rollout                tactile rollouts from each method's direction, Tac-Man and open loop
+then `report.md` / `report.html` in `demo.root`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from vitacman.demo.stages import Stage, StageRecord, run_stage
+
+# trained model -> the direction method that uses it (conf/method/<method>.yaml)
+METHOD_OF_MODEL = {"flownet": "vitacman", "flownet_no_normal": "no_normal",
+                   "flowbot3d": "flowbot3d"}
+
+
+def _listed(values) -> list[str]:
+    return [str(v) for v in (values or [])]
+
+
+def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
+    """The stage list of a `demo` config node (plain dict), in running order."""
+    root = Path(demo["root"])
+    index = root / "assets" / "index.json"
+    dataset = root / "dataset"
+    stages = [
+        Stage("assets", "assets",
+              (f"seed={seed}", f"assets.per_category={demo['assets']['per_category']}",
+               f"assets.output_dir={root / 'assets'}", *_listed(demo["assets"]["overrides"])),
+              ("index.json",), title="Procedural objects"),
+        Stage("dataset", "build",
+              (f"seed={seed}", f"assets.index={index}", f"dataset.root={dataset}",
+               *_listed(demo["dataset"]["overrides"])),
+              ("manifest.json",), after=("assets",), title="Rendered dataset"),
+    ]
+    checkpoints = {}
+    for model in demo["train"]["models"]:
+        if model not in METHOD_OF_MODEL:
+            raise ValueError(f"demo.train.models: unknown model {model!r}; "
+                             f"known {sorted(METHOD_OF_MODEL)}")
+        name = f"train_{model}"
+        stages.append(Stage(
+            name, "train",
+            (f"seed={seed}", f"experiment={demo['train']['experiment']}", f"model={model}",
+             f"datamodule.dataset={dataset}", "logger=csv",
+             *_listed(demo["train"]["overrides"])),
+            ("checkpoints/best.ckpt",), after=("dataset",), title=f"Training: {model}"))
+        checkpoints[METHOD_OF_MODEL[model]] = root / name / "checkpoints" / "best.ckpt"
+    trained = tuple(f"train_{m}" for m in demo["train"]["models"])
+    method_overrides = [
+        f"eval.methods.{method}.{key}"
+        for method, ckpt in checkpoints.items()
+        for key in (f"checkpoint={ckpt}", f"num_points={demo['train']['num_points']}")]
+    stages.append(Stage(
+        "direction", "eval",
+        (f"seed={seed}", "eval=direction", f"eval.dataset={dataset / 'manifest.json'}",
+         *method_overrides, *_listed(demo["direction"]["overrides"])),
+        ("results.json", "table.md", "violin.png"), after=("dataset", *trained),
+        title="Direction estimation on held-out categories"))
+    stages.append(Stage(
+        "rollout", "eval",
+        (f"seed={seed}", "eval=rollout", f"eval.assets_index={index}",
+         *method_overrides, *_listed(demo["rollout"]["overrides"])),
+        ("results.json", "table.md"), after=("assets", *trained),
+        title="Tactile rollouts"))
+    return stages
+
+
+@dataclass
+class DemoResult:
+    root: Path
+    records: list[StageRecord]
+    report_md: Path
+    report_html: Path
+    seconds: float
+
+
+def run_demo(cfg: DictConfig, log=print) -> DemoResult:
+    """Run every stage (reusing finished ones unless `demo.force`), then write the report."""
+    from vitacman.demo.report import write_report
+
+    demo = OmegaConf.to_container(cfg.demo, resolve=True)
+    stages = demo_stages(demo, int(cfg.seed))
+    root = Path(demo["root"])
+    root.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    keys: dict[str, str] = {}
+    records = []
+    for i, stage in enumerate(stages, 1):
+        log(f"[{i}/{len(stages)}] {stage.title or stage.name}")
+        record = run_stage(stage, root, keys, force=bool(demo["force"]), log=log)
+        keys[stage.name] = record.key
+        records.append(record)
+    md, html = write_report(root, records, demo)
+    return DemoResult(root, records, md, html, time.perf_counter() - start)

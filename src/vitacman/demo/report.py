@@ -1,0 +1,199 @@
+"""The demo's report: every stage's tables and plots in `report.md`, and `report.html` with the
+images inline (one file to mail around).
+
+Reads what the stages wrote (manifest.json, the CSV logger's metrics.csv, results.json,
+table.md, PNG/GIF plots); computes nothing new except the training-curve plot.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from vitacman.data._atomic import write_bytes_atomic
+from vitacman.demo.stages import StageRecord
+
+# The paper's Table (direction errors on its held-out categories, deg, mean +- std).
+PAPER_DIRECTION = {"flowbot3d": "13.92 ± 9.45", "normal_only": "12.66 ± 8.25",
+                   "no_normal": "10.10 ± 6.57", "vitacman": "8.13 ± 6.54"}
+CURVE_KEYS = ("val/loss", "val/angle_deg")
+
+
+def read_metrics(folder: Path) -> list[dict[str, float]]:
+    """Rows of the CSV logger's metrics.csv under a training folder (empty cells dropped)."""
+    files = sorted(folder.glob("csv/version_*/metrics.csv"))
+    if not files:
+        return []
+    with files[-1].open() as f:
+        return [{k: float(v) for k, v in row.items() if v not in ("", None)}
+                for row in csv.DictReader(f)]
+
+
+def last_value(rows: Sequence[Mapping[str, float]], key: str) -> float | None:
+    values = [r[key] for r in rows if key in r]
+    return values[-1] if values else None
+
+
+def curves_png(metrics: Mapping[str, list[dict[str, float]]], path: Path) -> Path | None:
+    """Validation loss and direction angle per epoch of every trained model."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not any(metrics.values()):
+        return None
+    fig, axes = plt.subplots(1, len(CURVE_KEYS), figsize=(4.5 * len(CURVE_KEYS), 3.4))
+    for ax, key in zip(axes, CURVE_KEYS, strict=True):
+        for model, rows in metrics.items():
+            points = [(r["epoch"], r[key]) for r in rows if key in r and "epoch" in r]
+            if points:
+                ax.plot(*zip(*points, strict=True), marker="o", ms=3, label=model)
+        ax.set_xlabel("epoch")
+        ax.set_title(key)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=120)
+    plt.close(fig)
+    return write_bytes_atomic(path, png.getvalue())
+
+
+def _dataset_section(record: StageRecord) -> list[str]:
+    manifest = json.loads((record.folder / "manifest.json").read_text())
+    counts = manifest["counts"]
+    lines = ["| split | views | categories |", "|---|---:|---|"]
+    for split, n in counts["by_split"].items():
+        cats = ", ".join(sorted(counts["by_split_category"].get(split, {})))
+        lines.append(f"| {split} | {n} | {cats} |")
+    skipped = manifest["skipped"]["total"]
+    lines.append("")
+    lines.append(f"{counts['total']} views of {len(manifest['objects'])} objects; "
+                 f"{skipped} sampled views skipped (no movable part visible); "
+                 f"{manifest['seconds']['per_view']:.2f} s per view.")
+    return lines
+
+
+def _training_section(records: Sequence[StageRecord], root: Path) -> list[str]:
+    metrics = {r.name.removeprefix("train_"): read_metrics(r.folder) for r in records}
+    lines = ["| model | epochs | val loss | val end-point error | val direction angle (deg) |",
+             "|---|---:|---:|---:|---:|"]
+    for model, rows in metrics.items():
+        cells = [last_value(rows, k) for k in ("epoch", "val/loss", "val/epe", "val/angle_deg")]
+        shown = ["–" if c is None else f"{c:.4g}" for c in cells]
+        if cells[0] is not None:
+            shown[0] = str(int(cells[0]) + 1)
+        lines.append(f"| {model} | " + " | ".join(shown) + " |")
+    png = curves_png(metrics, root / "training_curves.png")
+    if png is not None:
+        lines += ["", f"![training curves]({png.name})"]
+    lines += ["", "FlowBot3D regresses flow normalised by its largest norm: its loss and "
+              "end-point error are in those units, not metres."]
+    return lines
+
+
+def _images(folder: Path, root: Path) -> list[str]:
+    return [f"![{p.stem}]({p.relative_to(root)})"
+            for p in sorted(folder.glob("*.png")) + sorted(folder.glob("*.gif"))]
+
+
+def _direction_section(record: StageRecord, root: Path) -> list[str]:
+    lines = [(record.folder / "table.md").read_text().strip(), "",
+             "The paper's figures on its held-out PartNet-Mobility categories (mean ± std, "
+             "deg): " + ", ".join(f"{m} {v}" for m, v in PAPER_DIRECTION.items()) + "."]
+    return lines + [""] + _images(record.folder, root)
+
+
+def _rollout_section(record: StageRecord, root: Path) -> list[str]:
+    return [(record.folder / "table.md").read_text().strip(), ""] + _images(record.folder, root)
+
+
+def report_markdown(root: Path, records: Sequence[StageRecord], demo: Mapping) -> str:
+    by_name = {r.name: r for r in records}
+    total = sum(r.seconds for r in records)
+    lines = ["# Vi-TacMan demo report", "",
+             f"Everything below was computed by this run's stages in `{root}` "
+             f"({total / 60:.1f} min of stage time; reused stages show the time they took "
+             "when they ran).", "", "## Stages", "",
+             "| stage | seconds | reused | command |", "|---|---:|:---:|---|"]
+    for r in records:
+        lines.append(f"| {r.name} | {r.seconds:.0f} | {'yes' if r.reused else ''} | "
+                     f"`{r.command}` |")
+    if "dataset" in by_name:
+        lines += ["", "## Dataset", "", *_dataset_section(by_name["dataset"])]
+    trained = [r for r in records if r.name.startswith("train_")]
+    if trained:
+        lines += ["", "## Training", "", *_training_section(trained, root)]
+    if "direction" in by_name:
+        lines += ["", "## Direction estimation (held-out categories)", "",
+                  *_direction_section(by_name["direction"], root)]
+    if "rollout" in by_name:
+        lines += ["", "## Tactile rollouts", "", *_rollout_section(by_name["rollout"], root)]
+    lines += ["", "## Configuration", "", "```yaml",
+              OmegaConf.to_yaml({"demo": dict(demo)}).strip(), "```", ""]
+    return "\n".join(lines)
+
+
+def _inline(text: str) -> str:
+    """Escape, then `code` spans."""
+    parts = html.escape(text).split("`")
+    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def markdown_to_html(markdown: str, root: Path) -> str:
+    """The subset of Markdown the report uses: headings, pipe tables, images (inlined as data
+    URIs), fenced code and paragraphs."""
+    out, table, code = [], [], None
+    for line in markdown.splitlines() + [""]:
+        if code is not None:
+            if line.startswith("```"):
+                out.append("<pre>" + html.escape("\n".join(code)) + "</pre>")
+                code = None
+            else:
+                code.append(line)
+            continue
+        if line.startswith("|"):
+            table.append([c.strip() for c in line.strip().strip("|").split("|")])
+            continue
+        if table:
+            head, body = table[0], [r for r in table[1:] if not set("".join(r)) <= set("-:")]
+            out.append("<table><tr>" + "".join(f"<th>{_inline(c)}</th>" for c in head) + "</tr>"
+                       + "".join("<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>"
+                                 for r in body) + "</table>")
+            table = []
+        if line.startswith("```"):
+            code = []
+        elif line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            out.append(f"<h{level}>{_inline(line[level:].strip())}</h{level}>")
+        elif line.startswith("![") and line.endswith(")"):
+            alt, src = line[2:-1].split("](", 1)
+            path = root / src
+            mime = "image/gif" if path.suffix == ".gif" else "image/png"
+            data = base64.b64encode(path.read_bytes()).decode() if path.is_file() else ""
+            out.append(f'<p><img alt="{html.escape(alt)}" src="data:{mime};base64,{data}" '
+                       'style="max-width:100%"></p>')
+        elif line.strip():
+            out.append(f"<p>{_inline(line)}</p>")
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;"
+             "padding:3px 8px;text-align:right}code{font-size:85%}pre{background:#f4f4f4;"
+             "padding:1em;overflow:auto}")
+    return ("<!doctype html><html><head><meta charset='utf-8'><title>Vi-TacMan demo report"
+            f"</title><style>{style}</style></head><body>" + "\n".join(out) + "</body></html>")
+
+
+def write_report(root: Path, records: Sequence[StageRecord], demo: Mapping) -> tuple[Path, Path]:
+    """report.md and report.html in `root` (atomic writes)."""
+    markdown = report_markdown(root, records, demo)
+    md = write_bytes_atomic(root / "report.md", markdown.encode())
+    page = write_bytes_atomic(root / "report.html", markdown_to_html(markdown, root).encode())
+    return md, page
