@@ -1,0 +1,13 @@
+# COCO mAP of a trained detector on the held-out split of a built dataset.
+#   vitacman-eval eval=detection eval.checkpoint=<run>/checkpoints/best.ckpt \
+#       eval.dataset=data/datasets/<name>
+name: detection
+checkpoint: null              # a vitacman-train detector checkpoint (best.ckpt or model.pt)
+dataset: ${paths.data_dir}/datasets/smoke_procedural_seed${seed}   # a vitacman-build root
+split: test                   # the held-out categories
+score_threshold: 0.01         # detections kept for AP (COCO wants the whole PR curve)
+batch_size: 8
+device: cpu
+progress: true
+grid_images: 12               # predictions.png: evenly spaced images of the split
+grid_score_threshold: 0.3     # boxes drawn in predictions.png

@@ -1,0 +1,172 @@
+"""Detection training data: the COCO export of `vitacman-build` as (image, boxes) samples.
+
+Reads `<dataset root>/coco/<split>/annotations.json` and its `images/`. A sample:
+
+    image (3, H, W) float32 in [0, 1], RGB, resized to `image_size` (W, H)
+    labels (T,) int64: COCO category id - 1 (0 = holdable, 1 = movable)
+    boxes (T, 4) float32: normalised cxcywh (x right, y down, in [0, 1])
+    image_id int (the COCO id), orig_size (H0, W0) int64
+
+Training augmentations (`augment`), drawn from `numpy.random.default_rng([seed, index,
+epoch])`: a random crop keeping a fraction in `crop_scale` of each side (boxes clipped, those
+left under `min_box_px` pixels wide or high dropped), a horizontal flip with probability
+`hflip`, and brightness / contrast jitter (factors in 1 +- `brightness` / `contrast`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import cv2
+import lightning.pytorch as pl
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+DEFAULT_AUGMENT = {"crop_scale": [1.0, 1.0], "hflip": 0.0, "brightness": 0.0, "contrast": 0.0,
+                   "min_box_px": 1.0}
+
+
+def coco_split_dir(dataset: str | os.PathLike, split: str) -> Path:
+    """`<root>/coco/<split>` of a dataset root (or of its manifest.json), checked to exist."""
+    root = Path(dataset)
+    if root.suffix == ".json":
+        root = root.parent
+    folder = root / "coco" / split
+    if not (folder / "annotations.json").is_file():
+        raise FileNotFoundError(f"no COCO {split!r} set at {folder / 'annotations.json'} "
+                                "(build the dataset with vitacman-build)")
+    return folder
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise FileNotFoundError(f"cannot read image {path}")
+    return bgr[..., ::-1]
+
+
+class CocoDetectionDataset(Dataset):
+    def __init__(self, split_dir: str | os.PathLike, image_size: tuple[int, int],
+                 augment: Mapping | None = None, seed: int = 0):
+        self.split_dir = Path(split_dir)
+        self.annotation_file = self.split_dir / "annotations.json"
+        with open(self.annotation_file, encoding="utf-8") as f:
+            coco = json.load(f)
+        self.images = coco["images"]
+        per_image: dict[int, list] = {im["id"]: [] for im in self.images}
+        for ann in coco["annotations"]:
+            if not ann.get("iscrowd", 0):
+                per_image[ann["image_id"]].append(ann)
+        self.annotations = [per_image[im["id"]] for im in self.images]
+        self.image_size = tuple(int(s) for s in image_size)
+        self.augment = {**DEFAULT_AUGMENT, **(augment or {})}
+        self.seed, self.epoch = int(seed), 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def raw(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Image (H0, W0, 3) uint8, boxes (T, 4) xyxy pixels, labels (T,) COCO category ids."""
+        rgb = read_rgb(self.split_dir / "images" / self.images[i]["file_name"])
+        anns = self.annotations[i]
+        xywh = np.array([a["bbox"] for a in anns], np.float32).reshape(-1, 4)
+        boxes = np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], 1)
+        return rgb, boxes, np.array([a["category_id"] for a in anns], np.int64)
+
+    def _augment(self, rgb, boxes, labels, rng):
+        aug = self.augment
+        h0, w0 = rgb.shape[:2]
+        lo, hi = aug["crop_scale"]
+        if hi < 1.0 or lo < 1.0:
+            s = rng.uniform(lo, hi)
+            cw, ch = max(1, round(w0 * s)), max(1, round(h0 * s))
+            x0, y0 = rng.integers(0, w0 - cw + 1), rng.integers(0, h0 - ch + 1)
+            rgb = rgb[y0:y0 + ch, x0:x0 + cw]
+            boxes = boxes - np.array([x0, y0, x0, y0], np.float32)
+            boxes = np.clip(boxes, 0, np.array([cw, ch, cw, ch], np.float32))
+            size = boxes[:, 2:] - boxes[:, :2]
+            keep = (size >= aug["min_box_px"]).all(1)
+            boxes, labels = boxes[keep], labels[keep]
+        if rng.random() < aug["hflip"]:
+            w = rgb.shape[1]
+            rgb = rgb[:, ::-1]
+            boxes = np.stack([w - boxes[:, 2], boxes[:, 1], w - boxes[:, 0], boxes[:, 3]], 1)
+        if aug["brightness"] or aug["contrast"]:
+            b = 1 + rng.uniform(-1, 1) * aug["brightness"]
+            c = 1 + rng.uniform(-1, 1) * aug["contrast"]
+            f = rgb.astype(np.float32)
+            f = (f - f.mean()) * c + f.mean() * b
+            rgb = np.clip(f, 0, 255).astype(np.uint8)
+        return rgb, boxes, labels
+
+    def __getitem__(self, i: int) -> dict:
+        rgb, boxes, labels = self.raw(i)
+        orig = rgb.shape[:2]
+        if any(v != DEFAULT_AUGMENT[k] for k, v in self.augment.items()):
+            rng = np.random.default_rng([self.seed, i, self.epoch])
+            rgb, boxes, labels = self._augment(rgb, boxes, labels, rng)
+        h, w = rgb.shape[:2]
+        width, height = self.image_size
+        image = cv2.resize(np.ascontiguousarray(rgb), (width, height),
+                           interpolation=cv2.INTER_AREA)
+        norm = boxes / np.array([w, h, w, h], np.float32)
+        cxcywh = np.concatenate([(norm[:, :2] + norm[:, 2:]) / 2, norm[:, 2:] - norm[:, :2]], 1)
+        return {"image": torch.from_numpy(image).permute(2, 0, 1).float() / 255.0,
+                "labels": torch.from_numpy(labels - 1),
+                "boxes": torch.from_numpy(cxcywh.astype(np.float32)),
+                "image_id": int(self.images[i]["id"]),
+                "orig_size": torch.tensor(orig, dtype=torch.int64)}
+
+
+def collate_detection(items: list[dict]) -> dict:
+    """images (B, 3, H, W); targets: a list of {labels, boxes}; image_ids (B,); orig_sizes."""
+    return {"images": torch.stack([it["image"] for it in items]),
+            "targets": [{"labels": it["labels"], "boxes": it["boxes"]} for it in items],
+            "image_ids": torch.tensor([it["image_id"] for it in items]),
+            "orig_sizes": torch.stack([it["orig_size"] for it in items])}
+
+
+class DetectionDataModule(pl.LightningDataModule):
+    """Train / val COCO sets of a built dataset (`dataset`: its root or manifest.json)."""
+
+    def __init__(self, dataset: str | os.PathLike, image_size: tuple[int, int] = (256, 192),
+                 batch_size: int = 8, num_workers: int = 0, seed: int = 0,
+                 augment: Mapping | None = None, train_split: str = "train",
+                 val_split: str = "val"):
+        super().__init__()
+        self.dirs = {split: coco_split_dir(dataset, split) for split in (train_split, val_split)}
+        self.splits = (train_split, val_split)
+        self.image_size = tuple(int(s) for s in image_size)
+        self.batch_size, self.num_workers, self.seed = batch_size, num_workers, seed
+        self.augment = dict(augment or {})
+        self.train_set: CocoDetectionDataset | None = None
+        self.val_set: CocoDetectionDataset | None = None
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.train_set is not None:
+            return
+        train, val = self.splits
+        self.train_set = CocoDetectionDataset(self.dirs[train], self.image_size, self.augment,
+                                              self.seed)
+        self.val_set = CocoDetectionDataset(self.dirs[val], self.image_size, None, self.seed)
+        for ds in (self.train_set, self.val_set):
+            if len(ds) == 0:
+                raise ValueError(f"{ds.annotation_file} has no images")
+
+    def _loader(self, ds: Dataset, shuffle: bool) -> DataLoader:
+        return DataLoader(ds, batch_size=self.batch_size, shuffle=shuffle,
+                          num_workers=self.num_workers, collate_fn=collate_detection,
+                          persistent_workers=self.num_workers > 0)
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader(self.train_set, True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader(self.val_set, False)

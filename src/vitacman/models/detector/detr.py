@@ -1,0 +1,135 @@
+"""DETR head: a transformer encoder over the backbone's patch tokens and a decoder of learned
+queries, each query carrying a reference box (DAB-DETR style anchor, normalised cxcywh).
+
+Every decoder layer predicts class logits and a box; the box is the layer's offset applied to
+its reference in logit space, sigmoid(delta + logit(ref)). With `box_refine` (Deformable
+DETR's iterative box refinement, the convergence aid chosen here) each layer's box becomes the
+next layer's reference (gradient-detached) and each layer has its own box head; without it all
+layers refine the same learned anchors. Outputs of all layers are returned for the auxiliary
+losses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+
+def inverse_sigmoid(x: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
+    x = x.clamp(eps, 1 - eps)
+    return torch.log(x / (1 - x))
+
+
+def sine_embedding(coords: torch.Tensor, dim: int, temperature: float = 10000.0) -> torch.Tensor:
+    """(..., n) coordinates in [0, 1] -> (..., n * dim) sine/cosine features (dim even)."""
+    freqs = temperature ** (2 * (torch.arange(dim // 2, device=coords.device) / dim))
+    angles = coords[..., None] * (2 * math.pi) / freqs                    # (..., n, dim/2)
+    return torch.cat([angles.sin(), angles.cos()], -1).flatten(-2)
+
+
+def grid_position(h: int, w: int, dim: int, device) -> torch.Tensor:
+    """(h*w, dim) sine embedding of patch centres (y, x) normalised to [0, 1]."""
+    ys = (torch.arange(h, device=device) + 0.5) / h
+    xs = (torch.arange(w, device=device) + 0.5) / w
+    yx = torch.stack(torch.meshgrid(ys, xs, indexing="ij"), -1).flatten(0, 1)
+    return sine_embedding(yx, dim // 2)
+
+
+class MLP(nn.Module):
+    def __init__(self, dims: list[int]):
+        super().__init__()
+        pairs = zip(dims[:-1], dims[1:], strict=True)
+        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in pairs)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for i, layer in enumerate(self.layers):
+            x = layer(x) if i == len(self.layers) - 1 else torch.relu(layer(x))
+        return x
+
+
+class EncoderLayer(nn.Module):
+    def __init__(self, d: int, heads: int, ffn: int, dropout: float):
+        super().__init__()
+        self.attn = nn.MultiheadAttention(d, heads, dropout=dropout, batch_first=True)
+        self.ffn = MLP([d, ffn, d])
+        self.norm1, self.norm2 = nn.LayerNorm(d), nn.LayerNorm(d)
+
+    def forward(self, x: torch.Tensor, pos: torch.Tensor) -> torch.Tensor:
+        q = x + pos
+        x = self.norm1(x + self.attn(q, q, x, need_weights=False)[0])
+        return self.norm2(x + self.ffn(x))
+
+
+class DecoderLayer(nn.Module):
+    def __init__(self, d: int, heads: int, ffn: int, dropout: float):
+        super().__init__()
+        self.self_attn = nn.MultiheadAttention(d, heads, dropout=dropout, batch_first=True)
+        self.cross_attn = nn.MultiheadAttention(d, heads, dropout=dropout, batch_first=True)
+        self.ffn = MLP([d, ffn, d])
+        self.norm1, self.norm2, self.norm3 = nn.LayerNorm(d), nn.LayerNorm(d), nn.LayerNorm(d)
+
+    def forward(self, tgt, query_pos, memory, memory_pos) -> torch.Tensor:
+        q = tgt + query_pos
+        tgt = self.norm1(tgt + self.self_attn(q, q, tgt, need_weights=False)[0])
+        tgt = self.norm2(tgt + self.cross_attn(tgt + query_pos, memory + memory_pos, memory,
+                                               need_weights=False)[0])
+        return self.norm3(tgt + self.ffn(tgt))
+
+
+class DETRHead(nn.Module):
+    """tokens (B, h, w, in_dim) -> {"logits": (L, B, Q, C), "boxes": (L, B, Q, 4) normalised
+    cxcywh}, L = decoder layers (the last is the prediction)."""
+
+    def __init__(self, in_dim: int, num_classes: int = 2, d_model: int = 256, nhead: int = 8,
+                 enc_layers: int = 1, dec_layers: int = 6, ffn_dim: int = 1024,
+                 num_queries: int = 100, dropout: float = 0.0, box_refine: bool = True,
+                 prior_prob: float = 0.01):
+        super().__init__()
+        self.d_model, self.box_refine = d_model, box_refine
+        self.input_proj = nn.Sequential(nn.Linear(in_dim, d_model), nn.LayerNorm(d_model))
+        self.encoder = nn.ModuleList(EncoderLayer(d_model, nhead, ffn_dim, dropout)
+                                     for _ in range(enc_layers))
+        self.decoder = nn.ModuleList(DecoderLayer(d_model, nhead, ffn_dim, dropout)
+                                     for _ in range(dec_layers))
+        self.query_content = nn.Embedding(num_queries, d_model)
+        self.anchors = nn.Embedding(num_queries, 4)          # reference boxes, logit space
+        self.query_pos = MLP([2 * d_model, d_model, d_model])  # sine(ref box) -> query pos
+        n_box_heads = dec_layers if box_refine else 1
+        self.class_heads = nn.ModuleList(nn.Linear(d_model, num_classes)
+                                         for _ in range(dec_layers))
+        self.box_heads = nn.ModuleList(MLP([d_model, d_model, d_model, 4])
+                                       for _ in range(n_box_heads))
+        self._init_weights(prior_prob)
+
+    def _init_weights(self, prior_prob: float) -> None:
+        with torch.no_grad():
+            centres = torch.rand(self.anchors.num_embeddings, 2) * 0.9 + 0.05
+            sizes = torch.full((self.anchors.num_embeddings, 2), 0.2)
+            self.anchors.weight.copy_(inverse_sigmoid(torch.cat([centres, sizes], 1)))
+            for head in self.class_heads:
+                nn.init.constant_(head.bias, -math.log((1 - prior_prob) / prior_prob))
+            for head in self.box_heads:
+                nn.init.zeros_(head.layers[-1].weight)
+                nn.init.zeros_(head.layers[-1].bias)
+
+    def forward(self, tokens: torch.Tensor) -> dict[str, torch.Tensor]:
+        b, h, w, _ = tokens.shape
+        memory = self.input_proj(tokens.flatten(1, 2))
+        memory_pos = grid_position(h, w, self.d_model, tokens.device).to(memory.dtype)[None]
+        for layer in self.encoder:
+            memory = layer(memory, memory_pos)
+        tgt = self.query_content.weight[None].expand(b, -1, -1)
+        ref = self.anchors.weight.sigmoid()[None].expand(b, -1, -1)
+        logits, boxes = [], []
+        for i, layer in enumerate(self.decoder):
+            query_pos = self.query_pos(sine_embedding(ref, self.d_model // 2).to(tgt.dtype))
+            tgt = layer(tgt, query_pos, memory, memory_pos)
+            box = (self.box_heads[i if self.box_refine else 0](tgt)
+                   + inverse_sigmoid(ref)).sigmoid()
+            logits.append(self.class_heads[i](tgt))
+            boxes.append(box)
+            if self.box_refine:
+                ref = box.detach()
+        return {"logits": torch.stack(logits), "boxes": torch.stack(boxes)}

@@ -1,0 +1,70 @@
+"""The part detector: DINO-style ViT backbone + DETR head, built from a plain config dict.
+
+Input: RGB images (B, 3, H, W) as floats in [0, 1], (H, W) = `image_size` reversed (multiples
+of the patch size); normalised inside with the ImageNet mean and std (DINO's). Output: the
+DETR head's per-layer logits (L, B, Q, 2) (class 0 = holdable, 1 = movable: COCO category id - 1)
+and boxes (L, B, Q, 4) in normalised cxcywh.
+
+Config (`model.net`): `image_size` [W, H]; `backbone` (`size` small|base|large or explicit
+`embed_dim`, `depth`, `num_heads`, plus the `vit.ViT` arguments and `pretrained`: a local
+DINOv2/DINOv3 checkpoint or null); `head` (`detr.DETRHead` arguments); `postprocess` (read by
+the predictor, ignored here).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import torch
+from torch import nn
+
+from vitacman.models.detector.detr import DETRHead
+from vitacman.models.detector.pretrained import load_pretrained_backbone
+from vitacman.models.detector.vit import SIZES, ViT
+
+NUM_CLASSES = 2
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+class DetectorNet(nn.Module):
+    def __init__(self, backbone: ViT, head: DETRHead, image_size: tuple[int, int]):
+        super().__init__()
+        self.backbone, self.head = backbone, head
+        self.image_size = tuple(int(s) for s in image_size)  # (W, H)
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1),
+                             persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1),
+                             persistent=False)
+
+    def forward(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
+        return self.head(self.backbone((images - self.mean) / self.std))
+
+
+def backbone_args(cfg: Mapping) -> dict:
+    """ViT keyword arguments of a backbone config: a named size filled in, `pretrained` and
+    `size` removed."""
+    args = {k: v for k, v in cfg.items() if k not in ("size", "pretrained")}
+    size = cfg.get("size")
+    if size is not None:
+        if size not in SIZES:
+            raise ValueError(f"model.net.backbone.size {size!r}: known sizes {sorted(SIZES)}")
+        for key, value in zip(("embed_dim", "depth", "num_heads"), SIZES[size], strict=True):
+            args.setdefault(key, value)
+    return args
+
+
+def build_detector(net: Mapping) -> DetectorNet:
+    """A DetectorNet from `model.net`; loads `backbone.pretrained` when it is set."""
+    for key in ("image_size", "backbone", "head"):
+        if key not in net:
+            raise ValueError(f"model.net has no {key!r}")
+    width, height = (int(s) for s in net["image_size"])
+    backbone = ViT(**backbone_args(net["backbone"]))
+    if width % backbone.patch_size or height % backbone.patch_size:
+        raise ValueError(f"model.net.image_size {width}x{height} is not a multiple of the "
+                         f"patch size {backbone.patch_size}")
+    if net["backbone"].get("pretrained"):
+        load_pretrained_backbone(backbone, net["backbone"]["pretrained"])
+    head = DETRHead(backbone.embed_dim, NUM_CLASSES, **net["head"])
+    return DetectorNet(backbone, head, (width, height))
