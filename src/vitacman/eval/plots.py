@@ -55,3 +55,30 @@ def violin_plot(errors: dict[str, np.ndarray], reference: str | None, p_values: 
     fig.savefig(png, format="png", dpi=150)
     plt.close(fig)
     return write_bytes_atomic(path, png.getvalue())
+
+
+def success_rate_plot(curves: dict[str, dict[str, np.ndarray]], path: Path,
+                      xlabel: str = "initial direction error (deg)", title: str = "") -> Path:
+    """Success rate against a binned quantity, one line per series with its confidence band.
+
+    curves: name -> {"x" (B,), "rate" (B,), "low" (B,), "high" (B,), "n" (B,)}; bins with
+    n = 0 are left out. Written to a temporary name, then renamed."""
+    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+    for name, c in curves.items():
+        keep = np.asarray(c["n"]) > 0
+        x = np.asarray(c["x"], float)[keep]
+        line, = ax.plot(x, np.asarray(c["rate"], float)[keep], marker="o", label=name)
+        ax.fill_between(x, np.asarray(c["low"], float)[keep], np.asarray(c["high"], float)[keep],
+                        color=line.get_color(), alpha=0.15, lw=0)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    if curves:
+        ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=150)
+    plt.close(fig)
+    return write_bytes_atomic(path, png.getvalue())
