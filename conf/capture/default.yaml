@@ -3,6 +3,7 @@
 color: ???              # colour image, PNG or JPG (8-bit)
 depth: ???              # depth image, 16-bit PNG in millimetres (0 = no measurement)
 camera: ???             # Orbbec .ini export or plain JSON intrinsics (vitacman.capture.orbbec)
+ground_truth: null      # a synthetic capture's ground_truth.json (detector/mask=ground_truth, oracle)
 edge_threshold: 0.03    # drop pixels whose 3x3 (max - min) / depth exceeds this (0 = keep all)
 normal_edge_threshold: 0.05
 max_footprint: 4        # registration: colour pixels a side one depth pixel may fill

@@ -131,7 +131,16 @@ def evaluate(cfg: DictConfig) -> None:
 @hydra.main(config_name="infer", **_MAIN)
 def infer(cfg: DictConfig) -> None:
     """Run the vision pipeline on a real RGB-D capture."""
-    _not_yet("vitacman-infer", "real RGB-D inference")
+    from hydra.core.hydra_config import HydraConfig
+
+    from vitacman.perception.pipeline import format_summary, run_from_config
+
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        result, paths = run_from_config(cfg, out_dir)
+    except (FileNotFoundError, ValueError) as err:  # CaptureError included: bad input files
+        _fail("vitacman-infer", err)
+    print(format_summary(result, paths))
 
 
 @hydra.main(config_name="demo", **_MAIN)

@@ -8,7 +8,9 @@ millimetres, 0 = none) and `camera.ini` (Orbbec layout, see `vitacman.capture.or
 
 Each render covers a canvas larger than its image by a margin, with the same focal length, so
 the pixels that distortion pulls in from outside the frame exist. The colour camera's own
-undistorted depth (the margin cropped off) is the reference a registration must reproduce.
+undistorted depth (the margin cropped off) is the reference a registration must reproduce;
+its movable/holdable part-id images and the joints in its frame are the ground truth of the
+inference pipeline (`vitacman.capture.ground_truth`, written beside the capture).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from vitacman.capture.ground_truth import CaptureGroundTruth, JointTruth, write_ground_truth
 from vitacman.capture.images import write_color, write_depth
 from vitacman.capture.orbbec import CameraParams, write_orbbec_ini
 from vitacman.capture.registration import distort_maps
@@ -55,14 +58,16 @@ class SyntheticCaptureSpec:
 
 @dataclass
 class SyntheticCapture:
-    """The capture as written (distorted rgb, depth in metres) with its camera, and the colour
-    camera's own undistorted render as reference (rgb, depth in metres, 0 = nothing)."""
+    """The capture as written (distorted rgb, depth in metres) with its camera, the colour
+    camera's own undistorted render as reference (rgb, depth in metres, 0 = nothing) and the
+    ground truth in that undistorted colour frame (part-id images, joints)."""
 
     rgb: np.ndarray
     depth: np.ndarray
     camera: CameraParams
     reference_rgb: np.ndarray
     reference_depth: np.ndarray
+    ground_truth: CaptureGroundTruth
     paths: dict[str, Path] = field(default_factory=dict)
 
 
@@ -134,7 +139,7 @@ def render_synthetic_capture(model, qpos, T_world_color: np.ndarray,
     T_world_depth = np.asarray(T_world_color, dtype=np.float64) @ T_color_depth
     for cam in (color_cam, depth_cam):
         cam.scene.set_qpos(np.asarray(qpos, dtype=np.float64))
-    c_out, c_intr = color_cam.render(T_world_color)
+    c_out, c_intr, truth = _render_with_truth(color_cam, model, qpos, T_world_color)
     d_out, d_intr = depth_cam.render(T_world_depth)
     rgb, _ = color_cam.distort(c_out, c_intr)
     _, depth = depth_cam.distort(d_out, d_intr)
@@ -143,16 +148,45 @@ def render_synthetic_capture(model, qpos, T_world_color: np.ndarray,
                           T_color_depth, depth_scale=0.001)
     return SyntheticCapture(rgb, depth.astype(np.float32), camera,
                             color_cam.crop(c_out["rgb"]).copy(),
-                            color_cam.crop(c_out["depth"]).copy())
+                            color_cam.crop(c_out["depth"]).copy(), truth)
+
+
+def _render_with_truth(cam: _Camera, model, qpos, T_world_color: np.ndarray):
+    """The colour camera's render through `sim.render_view` (part-id images, joints in the
+    camera frame): (render dict, intrinsics of the image, ground truth)."""
+    from vitacman import sim
+    from vitacman.sim.views import JOINT_CODES
+
+    view, _ = sim.render_view(cam.scene, np.asarray(qpos, dtype=np.float64), T_world_color,
+                              np.random.default_rng(0),
+                              sim.ViewSettings(max_points=1, min_visible_points=0))
+    if view is None:  # no movable part at all: a plain render, empty truth
+        out, intr = cam.render(T_world_color)
+        zeros = np.zeros(out["depth"].shape, np.int16)
+        return out, intr, CaptureGroundTruth(cam.crop(zeros), cam.crop(zeros), {})
+    K = view["intrinsics"].astype(np.float64)
+    m, (w, h) = cam.margin, cam.size
+    intr = Intrinsics(K[0, 0], K[1, 1], K[0, 2] - m, K[1, 2] - m, w, h)
+    names = {code: name for name, code in JOINT_CODES.items()}
+    joints = {k: JointTruth(k, names[int(view["joint_type"][k - 1])],
+                            view["joint_axis"][k - 1].astype(np.float64),
+                            view["joint_origin"][k - 1].astype(np.float64),
+                            int(view["open_sign"][k - 1]))
+              for k in range(1, len(view["joint_type"]) + 1)}
+    truth = CaptureGroundTruth(cam.crop(view["movable_image"]).copy(),
+                               cam.crop(view["holdable_image"]).copy(), joints)
+    return {"rgb": view["rgb"], "depth": view["depth"]}, intr, truth
 
 
 def write_synthetic_capture(capture: SyntheticCapture, out_dir: str | Path,
                             stem: str = "") -> dict[str, Path]:
-    """Write color.png, depth.png (16-bit mm) and camera.ini into `out_dir`; returns the paths
+    """Write color.png, depth.png (16-bit mm), camera.ini and the ground truth
+    (ground_truth.json, gt_movable.png, gt_holdable.png) into `out_dir`; returns the paths
     (also stored on `capture.paths`)."""
     out_dir = Path(out_dir)
     paths = {"color": write_color(out_dir / f"{stem}color.png", capture.rgb),
              "depth": write_depth(out_dir / f"{stem}depth.png", capture.depth, 0.001),
-             "camera": write_orbbec_ini(out_dir / f"{stem}camera.ini", capture.camera)}
+             "camera": write_orbbec_ini(out_dir / f"{stem}camera.ini", capture.camera),
+             "ground_truth": write_ground_truth(capture.ground_truth, out_dir, stem)}
     capture.paths = paths
     return paths

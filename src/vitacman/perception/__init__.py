@@ -1,4 +1,5 @@
-"""Perception on point clouds: grasp selection on the holdable region (parallel-jaw gripper)."""
+"""Perception: part masks from detection boxes, holdable/movable pairing, grasp selection on the
+holdable region (parallel-jaw gripper) and the inference pipeline on an RGB-D frame."""
 
 from vitacman.perception.grasp import (
     GraspResult,
@@ -16,9 +17,32 @@ from vitacman.perception.gripper import (
     gripper_mesh,
     write_ply,
 )
+from vitacman.perception.masks import (
+    GroundTruthDetector,
+    GroundTruthMasker,
+    RegionMasker,
+    Sam2Masker,
+    fill_holes,
+    ground_truth_detections,
+    make_masker,
+)
+from vitacman.perception.pairing import Pairing, PartPair, overlap_ratios, pair_parts
+from vitacman.perception.pipeline import (
+    DirectionStage,
+    InferenceResult,
+    PartResult,
+    PipelineSettings,
+    run_from_config,
+    run_pipeline,
+    write_outputs,
+)
 
 __all__ = [
-    "GraspResult", "GraspSettings", "GripperModel", "approach_frames", "export_gripper_ply",
-    "grasp_for_part", "gripper_mesh", "load_gripper_config", "normal_modes", "rotation_distance",
-    "select_grasp", "write_ply",
+    "DirectionStage", "GraspResult", "GraspSettings", "GripperModel", "GroundTruthDetector",
+    "GroundTruthMasker", "InferenceResult", "Pairing", "PartPair", "PartResult",
+    "PipelineSettings", "RegionMasker", "Sam2Masker", "approach_frames", "export_gripper_ply",
+    "fill_holes", "grasp_for_part", "gripper_mesh", "ground_truth_detections",
+    "load_gripper_config", "make_masker", "normal_modes", "overlap_ratios", "pair_parts",
+    "rotation_distance", "run_from_config", "run_pipeline", "select_grasp", "write_outputs",
+    "write_ply",
 ]

@@ -1,0 +1,5 @@
+# The trained part detector (vitacman.models.detector): boxes of holdable (1) and movable (2)
+# parts. vitacman-infer detector.checkpoint=outputs/train/.../checkpoints/best.ckpt
+name: learned
+checkpoint: null      # a vitacman-train model=detector checkpoint (best.ckpt or model.pt)
+device: cpu

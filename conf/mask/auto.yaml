@@ -1,0 +1,15 @@
+# The mask stage (vitacman.perception.masks): detection boxes -> part masks.
+# auto: SAM2 with box prompts when sam2.checkpoint is set and the sam2 package imports, else the
+# depth- and colour-consistent region inside each box (no learned weights).
+name: auto
+sam2:
+  checkpoint: null      # a local SAM2 checkpoint, e.g. /models/sam2.1_hiera_large.pt
+  model_cfg: configs/sam2.1/sam2.1_hiera_l.yaml   # its config name in the sam2 package
+  device: cpu
+  max_hole_area: null   # fill holes up to this many pixels (null = all)
+region:
+  depth_tolerance: 0.01 # neighbours link when their depths differ by < 1% ...
+  color_tolerance: 12.0 # ... and their CIELAB colours by < this
+  seed_fraction: 0.3    # the box's central 30% picks the part's region
+  fill_holes: true
+  max_hole_area: null
