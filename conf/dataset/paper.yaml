@@ -9,6 +9,5 @@ name: paper
 views_per_object: 72
 n_shards: 64
 max_objects_per_split_category: null
-joint_mode: uniform
 max_points: 16384
 min_visible_points: 200

@@ -6,7 +6,9 @@ views_per_object: 2
 n_shards: 2
 max_objects_per_split_category: 1
 splits: [train, val, test]
-joint_mode: uniform
+# joints from closed to at most partial_max of their range open: the task opens them, and
+# the opening direction (towards the farther limit) is then always away from closed
+joint_mode: partial         # partial | uniform (whole range) | closed
 partial_max: 0.5
 azimuth_deg: [-60.0, 60.0]
 elevation_deg: [5.0, 45.0]

@@ -1,0 +1,56 @@
+"""Stage caching: a finished stage is reused under the same key and rerun otherwise."""
+
+import json
+
+import pytest
+
+from vitacman.demo.stages import DONE, PENDING, Stage, StageFailed, run_stage, stage_key
+
+
+def door_assets(root, extra=()):
+    """The cheapest real entry point: one procedural door."""
+    return Stage("assets", "assets",
+                 ("assets.categories=[door]", "assets.per_category=1",
+                  f"assets.output_dir={root / 'assets'}", *extra),
+                 ("index.json",))
+
+
+def test_stage_runs_once_then_is_reused_until_its_key_changes(tmp_path):
+    logs = []
+    stage = door_assets(tmp_path)
+    first = run_stage(stage, tmp_path, {}, log=logs.append)
+    assert not first.reused and first.outputs["index.json"].is_file()
+    done = json.loads((tmp_path / "assets" / DONE).read_text())
+    assert done["key"] == first.key and done["seconds"] == pytest.approx(first.seconds)
+    assert not (tmp_path / "assets" / PENDING).exists()
+    assert first.command.startswith("vitacman-assets 'assets.categories=[door]' ")  # shell-quoted
+
+    again = run_stage(stage, tmp_path, {}, log=logs.append)
+    assert again.reused and again.key == first.key and again.seconds == first.seconds
+    assert any(line.strip().startswith("reused") for line in logs)
+
+    forced = run_stage(stage, tmp_path, {}, force=True)
+    assert not forced.reused
+
+    # an upstream stage that changed invalidates this one
+    downstream = Stage("assets", "assets", stage.overrides, stage.outputs, after=("up",))
+    assert stage_key(downstream, {"up": "a"}) != stage_key(downstream, {"up": "b"})
+    (tmp_path / "assets" / "stale.txt").write_text("from the old config")
+    changed = run_stage(door_assets(tmp_path, ("seed=1",)), tmp_path, {})
+    assert not changed.reused and changed.key != first.key
+    assert not (tmp_path / "assets" / "stale.txt").exists()  # a new key starts from empty
+
+
+def test_failed_or_incomplete_stages_raise_and_are_not_marked_done(tmp_path):
+    bad = Stage("assets", "assets", ("assets.categories=[no_such_category]",
+                                     f"assets.output_dir={tmp_path / 'assets'}"), ("index.json",))
+    with pytest.raises(StageFailed, match="failed"):
+        run_stage(bad, tmp_path, {})
+    assert not (tmp_path / "assets" / DONE).exists()
+    assert (tmp_path / "assets" / PENDING).exists()
+
+    incomplete = Stage("assets", "assets", door_assets(tmp_path).overrides,
+                       ("index.json", "never_written.txt"))
+    with pytest.raises(StageFailed, match="never_written"):
+        run_stage(incomplete, tmp_path, {})
+    assert not (tmp_path / "assets" / DONE).exists()
