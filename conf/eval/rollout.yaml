@@ -1,0 +1,42 @@
+# Tactile rollouts: manipulation success from visual initialisation (vitacman.eval.rollout).
+#   vitacman-eval eval=rollout                                  # the held-out split, all parts
+#   vitacman-eval eval=rollout eval.max_parts=4 eval.controllers=[tacman,open_loop]
+#   vitacman-eval eval=rollout eval.grasp=handle                # ground-truth handle grasp
+#   vitacman-eval -m eval=rollout eval.num_shards=4 'eval.shard=range(4)'   # shards by object
+#   vitacman-eval eval=rollout eval.methods.vitacman.checkpoint=.../best.ckpt   # learned methods
+defaults:
+  - /method@methods.flowbot3d: flowbot3d      # direction methods (network ones need checkpoints,
+  - /method@methods.normal_only: normal_only  #  else they are listed as not run)
+  - /method@methods.no_normal: no_normal
+  - /method@methods.vitacman: vitacman
+  - /method@methods.oracle: oracle
+  - /control@control: default                 # sensor, gel, physics, controllers, success
+  - /gripper@gripper: default                 # the gripper and grasp-selection settings
+
+name: rollout
+assets_index: ${paths.data_dir}/assets/procedural/seed_${seed}/index.json   # vitacman-assets
+split: test                 # the index's split whose objects are rolled out
+grasp: view                 # view: the grasp stage on the rendered view | handle: ground truth
+controllers: [tacman, open_loop, oracle]     # each has its settings in control.controllers
+oracle_rotated_deg: [0, 15, 30, 45, 60, 75, 90]   # the true direction rotated by these angles
+error_bins_deg: [0, 7.5, 22.5, 37.5, 52.5, 67.5, 82.5, 97.5]  # success-vs-error plot bins (deg)
+max_parts: null             # at most this many (object, part) pairs (after sharding); null: all
+shard: 0                    # this job's shard of the objects (every num_shards-th object) ...
+num_shards: 1               # ... out of this many
+progress: true
+render:                     # vitacman.sim.RenderSettings of the view and the GIF
+  width: 320
+  height: 240
+  shader: default
+camera:                     # vitacman.sim.CameraSampling of the view (one per part, seeded)
+  azimuth_deg: [-30.0, 30.0]
+  elevation_deg: [10.0, 30.0]
+  distance: [1.0, 1.3]
+  lookat_jitter: 0.02
+view:                       # vitacman.sim.ViewSettings of the rendered view
+  max_points: 16384
+  min_visible_points: 100
+gif:
+  enabled: true             # rollout.gif of the first tacman rollout
+  every: 20                 # a frame every this many control ticks
+  fps: 10
