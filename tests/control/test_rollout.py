@@ -1,0 +1,97 @@
+"""Rollouts in SAPIEN: Tac-Man opens a door and a drawer from a 30 deg-off direction where
+open-loop execution slips; a grasp on nothing fails at once."""
+
+import numpy as np
+import pytest
+
+from vitacman.geometry import axis_angle_to_matrix, joint_direction
+
+STEP = {"step": 5e-4}  # the top of Tac-Man's 0.1-0.5 mm range keeps the rollouts short
+
+
+@pytest.fixture(scope="module")
+def worlds(renderer, tmp_path_factory):
+    """A microwave (revolute door, r ~ 0.5 m) and a chest of drawers (prismatic), closed."""
+    from vitacman.assets.catalog import procedural_catalog
+    from vitacman.assets.index import read_index
+    from vitacman.control import RolloutConfig, RolloutWorld
+
+    result = procedural_catalog(tmp_path_factory.mktemp("rollout"),
+                                ["microwave", "storage_furniture"])
+    config = RolloutConfig(controllers={"tacman": STEP, "open_loop": STEP, "oracle": STEP})
+    models = {e.model.category: e.model for e in read_index(result.index_json)}
+    assert models["microwave"].joint_types == ("revolute",)
+    assert models["storage_furniture"].joint_types[0] == "prismatic"
+    return {"door": RolloutWorld(models["microwave"], config),
+            "drawer": RolloutWorld(models["storage_furniture"], config)}
+
+
+def grasp_and_truth(world):
+    from vitacman.control import handle_grasp
+    from vitacman.perception.gripper import GripperModel
+    from vitacman.sim import closed_state, opening_step
+
+    model = world.model
+    world.physics.reset(closed_state(model))
+    grasp = handle_grasp(world.scene, 1, GripperModel())
+    assert grasp.reason == ""
+    part = model.part(1)
+    sign, _ = opening_step(float(closed_state(model)[0]), part.lower, part.upper, np.inf)
+    joint = world.joint_world(1, sign)
+    truth = joint_direction(part.joint_type, joint["axis"], joint["origin"],
+                            grasp.T_world_hand[:3, 3], sign)
+    return grasp, truth
+
+
+def off_by(truth, angle_deg):
+    """The truth tilted by angle_deg out of the horizontal plane."""
+    axis = np.cross(truth, [0.0, 0.0, 1.0])
+    return axis_angle_to_matrix(axis / np.linalg.norm(axis), np.deg2rad(angle_deg)) @ truth
+
+
+@pytest.mark.parametrize("kind", ["door", "drawer"])
+def test_tacman_opens_from_30_deg_off_where_open_loop_slips(worlds, kind):
+    from vitacman.control import run_rollout
+
+    world = worlds[kind]
+    grasp, truth = grasp_and_truth(world)
+    results = {}
+    for controller, angle in [("tacman", 0.0), ("tacman", 30.0), ("open_loop", 30.0)]:
+        r = run_rollout(world, 1, grasp.T_world_hand, grasp.width, off_by(truth, angle),
+                        controller)
+        results[controller, angle] = r
+        assert r.initial_error_deg == pytest.approx(angle, abs=1.5)  # vs the contact centre
+    for angle in (0.0, 30.0):
+        r = results["tacman", angle]
+        assert r.success, r.reason
+        assert r.opening >= r.target and r.max_shear < world.config.gel.max_shear
+        assert r.recoveries > 0 and r.markers >= world.config.sensor.min_markers
+    # the controller's final direction follows the joint: the part opened by the target
+    target = world.config.success.target(world.model.part(1).joint_type,
+                                         abs(world.model.part(1).upper
+                                             - world.model.part(1).lower))
+    assert results["tacman", 30.0].target == pytest.approx(target)
+    failed = results["open_loop", 30.0]
+    assert not failed.success and failed.reason.startswith(("slip", "stuck"))
+    assert failed.opening < 0.2 * failed.target
+
+
+def test_oracle_follows_the_drawer(worlds):
+    from vitacman.control import run_rollout
+
+    grasp, truth = grasp_and_truth(worlds["drawer"])
+    r = run_rollout(worlds["drawer"], 1, grasp.T_world_hand, grasp.width, -truth, "oracle")
+    assert r.success, r.reason  # the oracle ignores the (here reversed) initial direction
+    assert r.initial_error_deg == pytest.approx(180.0, abs=1e-3)
+
+
+def test_a_grasp_on_nothing_fails_at_once(worlds):
+    from vitacman.control import run_rollout
+
+    grasp, truth = grasp_and_truth(worlds["drawer"])
+    T = grasp.T_world_hand.copy()
+    T[:3, 3] -= 0.2 * T[:3, 2]  # 20 cm back along the approach: the pads close on air
+    r = run_rollout(worlds["drawer"], 1, T, grasp.width, truth, "tacman")
+    assert not r.success and r.steps == 0 and r.markers == 0
+    assert r.reason.startswith("no activated markers")
+    assert r.wall_time < 1.0
