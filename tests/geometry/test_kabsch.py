@@ -146,3 +146,21 @@ def test_torch_in_torch_out_batched_shapes(rng):
     assert isinstance(fit.R, torch.Tensor) and fit.R.dtype == torch.float32
     assert fit.R.shape == (4, 7, 3, 3) and fit.t.shape == (4, 7, 3) and fit.valid.shape == (4, 7)
     torch.testing.assert_close(fit.R, R, atol=1e-5, rtol=0)
+
+
+def test_rigid_fit_matches_the_batched_fit_and_handles_reflections_and_lines(rng):
+    from vitacman.geometry import rigid_fit
+
+    R_true = Rotation.random(random_state=3).as_matrix()
+    src = rng.normal(size=(100, 3)) * 0.01
+    dst = src @ R_true.T + np.array([1e-3, -2e-3, 5e-4]) + rng.normal(size=(100, 3)) * 1e-5
+    single, batched = rigid_fit(src, dst), kabsch(src, dst)
+    assert single.valid and np.allclose(single.R, batched.R, atol=1e-10)
+    assert np.allclose(single.t, batched.t, atol=1e-12)
+    mirrored = rigid_fit(src, src * np.array([1.0, 1.0, -1.0]))
+    assert np.isclose(np.linalg.det(mirrored.R), 1.0)
+    assert np.allclose(mirrored.R, kabsch(src, src * np.array([1.0, 1.0, -1.0])).R, atol=1e-9)
+    line = np.outer(np.linspace(0, 1, 10), [1.0, 2.0, 3.0])
+    assert not rigid_fit(line, line + 1).valid and not rigid_fit(src[:2], dst[:2]).valid
+    with pytest.raises(ValueError, match="rigid_fit"):
+        rigid_fit(src, dst[:, :2])

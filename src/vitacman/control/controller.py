@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vitacman.geometry import axis_angle_to_matrix, joint_transform, kabsch
+from vitacman.geometry import axis_angle_to_matrix, joint_transform, rigid_fit
 from vitacman.sim.tactile import rotation_vector
 
 
@@ -111,7 +111,7 @@ class TacManController:
     def correction(self, markers_hand: np.ndarray) -> np.ndarray:
         """T_delta (4, 4) in the hand frame: Kabsch of reference -> current markers, scaled
         down (rotation and translation together) to at most max_recover_step."""
-        fit = kabsch(self.reference, markers_hand)
+        fit = rigid_fit(self.reference, markers_hand)
         T_delta = np.eye(4)
         if not bool(fit.valid):
             return T_delta

@@ -242,3 +242,23 @@ def _solve(second: np.ndarray, first: np.ndarray, weights_ok: np.ndarray,
     t = c_src + mean_q.T - np.einsum("bij,bj->bi", R, c_src)
     t = np.where(valid[:, None], t, 0.0)
     return R, t, valid
+
+
+def rigid_fit(src: np.ndarray, dst: np.ndarray) -> KabschResult:
+    """One fit of (K, 3) numpy points by the 3x3 SVD of their cross-covariance (proper rotation
+    by the determinant's sign): the latency path of the tactile controller, tens of
+    microseconds where `kabsch`, built for large batches, pays ~1-2 ms of fixed cost per call.
+    Invalid (identity) for fewer than 3 points or points on a line. numpy R (3, 3), t (3,)."""
+    src, dst = np.asarray(src, np.float64), np.asarray(dst, np.float64)
+    if src.shape != dst.shape or src.ndim != 2 or src.shape[1] != 3:
+        raise ValueError(f"rigid_fit: both point arrays must be (K, 3); got {src.shape} and "
+                         f"{dst.shape}")
+    c_src, c_dst = src.mean(0), dst.mean(0)
+    a = src - c_src
+    spread = np.linalg.svd(a, compute_uv=False) if len(src) >= 3 else np.zeros(3)
+    if len(src) < 3 or not np.isfinite(spread).all() or spread[1] <= 1e-9 * max(spread[0], 1e-300):
+        return KabschResult(np.eye(3), np.zeros(3), np.bool_(False))
+    u, _, vt = np.linalg.svd(a.T @ (dst - c_dst))
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    R = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return KabschResult(R, c_dst - R @ c_src, np.bool_(True))
