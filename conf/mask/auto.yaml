@@ -11,5 +11,6 @@ region:
   depth_tolerance: 0.01 # neighbours link when their depths differ by < 1% ...
   color_tolerance: 12.0 # ... and their CIELAB colours by < this
   seed_fraction: 0.3    # the box's central 30% picks the part's region
+  plane_tolerance: 0.015 # metres: cut to the plane fitted to the centre (null = no cut)
   fill_holes: true
   max_hole_area: null

@@ -1,32 +1,17 @@
 """A SAPIEN-rendered capture in the Orbbec format, read back, undistorted and registered:
-its colour-frame depth matches SAPIEN's own colour-camera depth render."""
+its colour-frame depth matches SAPIEN's own colour-camera depth render; its ground truth (part
+ids, joint) agrees with the rendered geometry."""
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
-sim = pytest.importorskip("vitacman.sim")
+from capture.synthetic_scenes import microwave_capture  # tests/ is on sys.path (its conftest)
 
 
 @pytest.fixture(scope="module")
-def synthetic(tmp_path_factory):
-    try:
-        sim.check_rendering()
-    except sim.RenderingUnavailable as err:
-        pytest.skip(str(err))
-    from vitacman.assets.catalog import procedural_catalog
-    from vitacman.assets.index import read_index
-    from vitacman.capture.synthetic import render_synthetic_capture, write_synthetic_capture
-
-    result = procedural_catalog(tmp_path_factory.mktemp("assets"), ["storage_furniture"])
-    model = read_index(result.index_json)[0].model
-    qpos = np.array([0.6 * p.upper + 0.4 * p.lower for p in model.movable_parts])
-    probe = sim.ArticulatedScene(model, sim.RenderSettings(width=16, height=16))
-    centre = probe.bounds().mean(0)
-    T_world_color = sim.look_at(centre + np.array([-1.6, -0.5, 0.6]), centre)
-    capture = render_synthetic_capture(model, qpos, T_world_color)
-    out = tmp_path_factory.mktemp("capture")
-    paths = write_synthetic_capture(capture, out)
-    return capture, paths
+def synthetic(renderer, tmp_path_factory):
+    return microwave_capture(tmp_path_factory, renderer)
 
 
 def test_written_in_the_orbbec_format(synthetic):
@@ -35,7 +20,8 @@ def test_written_in_the_orbbec_format(synthetic):
     from vitacman.capture import read_orbbec_ini
 
     capture, paths = synthetic
-    assert {p.name for p in paths.values()} == {"color.png", "depth.png", "camera.ini"}
+    assert {p.name for p in paths.values()} == {"color.png", "depth.png", "camera.ini",
+                                                "ground_truth.json"}
     depth = cv2.imread(str(paths["depth"]), cv2.IMREAD_UNCHANGED)
     assert depth.dtype == np.uint16 and depth.shape == (288, 320)
     assert 300 < np.median(depth[depth > 0]) < 5000  # millimetres
@@ -66,12 +52,14 @@ def test_registered_depth_matches_colour_camera_render(synthetic):
     print(f"registered depth error: median {1000 * np.median(err):.2f} mm, within 5 mm "
           f"{(err < 5e-3).mean():.3f}, coverage {both.sum() / (ref > 0).sum():.3f}")
     # undistorted colour matches the colour camera's undistorted render
+    # (on the object and around it: distortion leaves a flat background unchanged)
     diff = np.abs(frame.rgb.astype(float) - capture.reference_rgb.astype(float)).mean(-1)
-    inner = diff[20:-20, 20:-20]
     raw_diff = np.abs(raw.rgb.astype(float) - capture.reference_rgb.astype(float)).mean(-1)
-    print(f"colour: mean abs diff undistorted {inner.mean():.2f}, "
-          f"raw {raw_diff[20:-20, 20:-20].mean():.2f}")
-    assert np.median(inner) < 1.0 and inner.mean() < raw_diff[20:-20, 20:-20].mean()
+    near = ndimage.binary_dilation(ref > 0, iterations=10)
+    near[:20], near[-20:], near[:, :20], near[:, -20:] = False, False, False, False
+    print(f"colour near the object: mean abs diff undistorted {diff[near].mean():.2f}, "
+          f"raw {raw_diff[near].mean():.2f}")
+    assert np.median(diff[near]) < 1.0 and diff[near].mean() < raw_diff[near].mean()
 
 
 def test_normals_face_the_camera_and_match_the_reference(synthetic):
@@ -111,3 +99,32 @@ def test_refiner_on_the_capture_recovers_scale_and_fills_holes(synthetic):
     err = np.abs(frame.depth - ref)[both]
     assert np.median(err) < 2e-3 and (err < 5e-3).mean() > 0.95
     assert not (frame.depth[~seen] > 0).any()  # non-positive disparity -> invalid
+
+
+def test_ground_truth_matches_the_rendered_door(synthetic):
+    from vitacman.capture.ground_truth import read_ground_truth
+    from vitacman.geometry import normals_from_depth, unproject_depth
+
+    capture, paths = synthetic
+    truth = read_ground_truth(paths["ground_truth"])  # as written
+    np.testing.assert_array_equal(truth.movable_ids, capture.ground_truth.movable_ids)
+    np.testing.assert_array_equal(truth.holdable_ids, capture.ground_truth.holdable_ids)
+    ref = capture.reference_depth
+    door, handle = truth.movable_ids == 1, truth.holdable_ids == 1
+    assert door.sum() > 5000 and handle.sum() > 100 and (ref[door | handle] > 0).all()
+    assert truth.part_under(door) == 1 and truth.part_under(~(door | handle)) == 0
+    # the hinge axis lies in the door's plane, along the door's edge
+    joint = truth.joints[1]
+    assert joint.type == "revolute"
+    K = capture.camera.color.K
+    points, _ = unproject_depth(ref.astype(np.float64), K)
+    normals, ok = normals_from_depth(ref.astype(np.float64), K)
+    front = normals[door & ok]
+    mean = front.mean(0) / np.linalg.norm(front.mean(0))
+    assert abs(joint.axis @ mean) < 0.1
+    lever = points[door] - joint.origin
+    dist = np.linalg.norm(lever - (lever @ joint.axis)[:, None] * joint.axis, axis=1)
+    assert dist.min() < 0.03 and dist.max() > 0.2
+    # its ground-truth flow is the joint's rigid motion: lengths grow with the distance
+    flow = truth.flow(1, points[door], 0.02)
+    np.testing.assert_allclose(np.linalg.norm(flow, axis=1), 2 * dist * np.sin(0.01), rtol=1e-6)

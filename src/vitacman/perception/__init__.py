@@ -1,6 +1,7 @@
 """Perception: part masks from detection boxes, holdable/movable pairing, grasp selection on the
 holdable region (parallel-jaw gripper) and the inference pipeline on an RGB-D frame."""
 
+from vitacman.perception.detections import HOLDABLE, LABEL_NAMES, MOVABLE, Detections
 from vitacman.perception.grasp import (
     GraspResult,
     GraspSettings,
@@ -38,11 +39,11 @@ from vitacman.perception.pipeline import (
 )
 
 __all__ = [
-    "DirectionStage", "GraspResult", "GraspSettings", "GripperModel", "GroundTruthDetector",
-    "GroundTruthMasker", "InferenceResult", "Pairing", "PartPair", "PartResult",
-    "PipelineSettings", "RegionMasker", "Sam2Masker", "approach_frames", "export_gripper_ply",
-    "fill_holes", "grasp_for_part", "gripper_mesh", "ground_truth_detections",
-    "load_gripper_config", "make_masker", "normal_modes", "overlap_ratios", "pair_parts",
-    "rotation_distance", "run_from_config", "run_pipeline", "select_grasp", "write_outputs",
-    "write_ply",
+    "Detections", "DirectionStage", "GraspResult", "GraspSettings", "GripperModel",
+    "GroundTruthDetector", "GroundTruthMasker", "HOLDABLE", "InferenceResult", "LABEL_NAMES",
+    "MOVABLE", "Pairing", "PartPair", "PartResult", "PipelineSettings", "RegionMasker",
+    "Sam2Masker", "approach_frames", "export_gripper_ply", "fill_holes", "grasp_for_part",
+    "gripper_mesh", "ground_truth_detections", "load_gripper_config", "make_masker",
+    "normal_modes", "overlap_ratios", "pair_parts", "rotation_distance", "run_from_config",
+    "run_pipeline", "select_grasp", "write_outputs", "write_ply",
 ]

@@ -8,8 +8,9 @@ depth (H, W) float32 metres (0 = invalid) of the undistorted colour frame, boxes
 - `RegionMasker`: no learned weights. Inside the box, neighbouring pixels are linked where
   their depths agree (relative jump below `depth_tolerance`) and their colours agree (CIELAB
   distance below `color_tolerance`); the linked region that covers most of the box's centre is
-  the part. Pixels without depth next to it join by colour, and holes are filled (a door's
-  mask takes in its handle, as the dataset's movable masks do).
+  the part, cut to the pixels near the plane fitted to its centre (a handle linked to its
+  door through its posts). Pixels without depth next to it join by colour, and holes are
+  filled (a door's mask takes in its handle, as the dataset's movable masks do).
 - `GroundTruthMasker`: the rendered part-id images of a synthetic capture; each box takes the
   ground-truth instance of its label whose box it overlaps best.
 `ground_truth_detections` turns part-id images into detections with masks (a ground-truth
@@ -87,14 +88,16 @@ class RegionMasker:
     depth_tolerance: neighbours link when |z1 - z2| <= tolerance * min(z1, z2);
     color_tolerance: ... and their CIELAB colours (L in 0..100) are this close;
     seed_fraction: the central part of the box (this fraction of its width and height) whose
-    largest share of linked region picks the part; fill_holes: fill the mask's holes (all of
-    them when max_hole_area is None).
+    largest share of linked region picks the part; plane_tolerance: metres; the region is
+    cut to the pixels this close to the plane fitted to its central pixels (None: no cut);
+    fill_holes: fill the mask's holes (all of them when max_hole_area is None).
     """
 
     name = "region"
     depth_tolerance: float = 0.01
     color_tolerance: float = 12.0
     seed_fraction: float = 0.3
+    plane_tolerance: float | None = 0.015
     fill_holes: bool = True
     max_hole_area: int | None = None
 
@@ -140,6 +143,8 @@ class RegionMasker:
         if seed.size == 0:
             return out
         region = label == np.bincount(seed).argmax()
+        if self.plane_tolerance is not None:
+            region = self._near_seed_plane(region, z, (cy, cx, mh, mw))
         # pixels without depth (edges, holes) beside the region join when their colour agrees
         mean_colour = c[region].mean(0)
         alike = np.linalg.norm(c - mean_colour, axis=-1) <= self.color_tolerance
@@ -148,6 +153,28 @@ class RegionMasker:
             region = fill_holes(region, self.max_hole_area)
         out[y0:y1, x0:x1] = region
         return out
+
+    def _near_seed_plane(self, region: np.ndarray, z: np.ndarray, window) -> np.ndarray:
+        """The part of `region` within `plane_tolerance` (m) of the plane through its pixels in
+        the central window, connected to them. A plane has 1/z affine in (u, v) under a
+        pinhole camera, so the fit needs no intrinsics. This cuts a handle from the door it
+        is linked to through its posts (and a door from its frame's edge faces)."""
+        cy, cx, mh, mw = window
+        v, u = np.nonzero(region)
+        central = (v >= cy) & (v < cy + mh) & (u >= cx) & (u < cx + mw)
+        if central.sum() < 3:
+            return region
+        A = np.c_[u, v, np.ones_like(u)].astype(np.float64)
+        coef, *_ = np.linalg.lstsq(A[central], 1.0 / z[v[central], u[central]], rcond=None)
+        inv = A @ coef
+        with np.errstate(divide="ignore"):
+            near = (inv > 0) & (np.abs(z[v, u] - 1.0 / inv) <= self.plane_tolerance)
+        kept = np.zeros_like(region)
+        kept[v[near], u[near]] = True
+        parts, _ = ndimage.label(kept)
+        seeds = parts[v[central & near], u[central & near]]
+        seeds = seeds[seeds > 0]
+        return parts == np.bincount(seeds).argmax() if seeds.size else kept
 
 
 # --------------------------------------------------------------------------------------- SAM2

@@ -41,8 +41,9 @@ class Pairing:
 def overlap_ratios(holdable_masks: np.ndarray, movable_masks: np.ndarray) -> np.ndarray:
     """(A, B): |holdable_a & movable_b| / |holdable_a| (0 for an empty holdable mask), from
     (A, H, W) and (B, H, W) bool masks."""
-    hold = np.asarray(holdable_masks, bool).reshape(len(holdable_masks), -1)
-    mov = np.asarray(movable_masks, bool).reshape(len(movable_masks), -1)
+    hold, mov = np.asarray(holdable_masks, bool), np.asarray(movable_masks, bool)
+    hold = hold.reshape(len(hold), int(np.prod(hold.shape[1:])))
+    mov = mov.reshape(len(mov), int(np.prod(mov.shape[1:])))
     inter = hold.astype(np.float32) @ mov.T.astype(np.float32)
     area = hold.sum(1, dtype=np.float64)[:, None]
     return np.where(area > 0, inter / np.maximum(area, 1.0), 0.0)

@@ -218,7 +218,7 @@ def normal_map_image(normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
 def arrow_mesh(start: np.ndarray, direction: np.ndarray, length: float,
                radius: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A square-shaft arrow from `start` along the unit `direction`: vertices (13, 3), faces
-    (20, 3), in the frame of its inputs; shaft 75% of the length, a pyramid head."""
+    (16, 3), in the frame of its inputs; shaft 75% of the length, a pyramid head."""
     d = np.asarray(direction, np.float64)
     radius = 0.03 * length if radius is None else radius
     helper = np.eye(3)[int(np.argmin(np.abs(d)))]
@@ -466,9 +466,9 @@ def run_from_config(cfg, out_dir: str | Path) -> tuple[InferenceResult, dict[str
         OmegaConf.load(CONF_DIR / "gripper" / "default.yaml"))
     gripper, grasp_settings, home = load_gripper_config(gripper_cfg)
     settings = PipelineSettings(**plain.get("pipeline", {}))
-    detector = make_detector(plain["detector"], truth)
     masker, mask_stage = make_masker(plain["mask"], truth)
     stage = make_direction_stage(plain["direction"], truth, settings.ground_truth_flow_delta)
+    detector = make_detector(plain["detector"], truth)
 
     frame = frame_from_config(capture)
     if truth is not None and truth.movable_ids.shape != frame.depth.shape:

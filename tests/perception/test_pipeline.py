@@ -1,0 +1,257 @@
+"""The inference pipeline on a SAPIEN-rendered capture in the Orbbec format (a procedural
+microwave, door opened 0.28 rad, a bar handle): detections, masks, pairs, grasps and directions
+against the capture's ground truth (rendered part ids, the joint in the colour camera frame)."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from capture.synthetic_scenes import microwave_capture  # tests/ is on sys.path (its conftest)
+from vitacman.perception.detections import MOVABLE
+
+BIN = Path(sys.executable).parent
+ORACLE_TOL_DEG = 1.5   # the ground-truth flow's chord vs the tangent: 0.57 deg at 0.02 rad
+NORMAL_TOL_DEG = 12.0  # Normal-only: the door's mean normal vs the arc at the handle (~8 deg)
+
+
+def angle_deg(a, b):
+    return float(np.degrees(np.arccos(np.clip(np.dot(a, b), -1.0, 1.0))))
+
+
+@pytest.fixture(scope="module")
+def capture(renderer, tmp_path_factory):
+    return microwave_capture(tmp_path_factory, renderer)
+
+
+@pytest.fixture(scope="module")
+def frame(capture):
+    from vitacman.capture import process_capture, read_capture
+
+    _, paths = capture
+    return process_capture(read_capture(paths["color"], paths["depth"], paths["camera"]))
+
+
+def _run(frame, truth, masker, method):
+    from vitacman.config import compose
+    from vitacman.perception import GroundTruthDetector, load_gripper_config, run_pipeline
+    from vitacman.perception.pipeline import make_direction_stage
+
+    cfg = compose("infer", [f"method@direction={method}", "+gripper=default"])
+    gripper, settings, home = load_gripper_config(cfg.gripper)
+    stage = make_direction_stage(cfg.direction, truth)
+    return run_pipeline(frame, GroundTruthDetector(truth.movable_ids, truth.holdable_ids), masker,
+                        stage, gripper, home, settings)
+
+
+def _handle_points(synthetic):
+    """The rendered handle's points (colour camera's own render, colour frame)."""
+    from vitacman.geometry import unproject_depth
+
+    truth = synthetic.ground_truth
+    points, valid = unproject_depth(synthetic.reference_depth.astype(np.float64),
+                                    synthetic.camera.color.K)
+    return points[(truth.holdable_ids == 1) & valid]
+
+
+def _check_grasp(grasp, truth, handle_points):
+    assert grasp is not None and grasp.valid
+    g = grasp.grasp_point
+    assert np.linalg.norm(handle_points - g, axis=1).min() < 0.01  # on the rendered handle
+    # the fingers close across the handle: its points lie between them
+    T_gripper_cam = np.linalg.inv(grasp.T_cam_gripper)
+    local = handle_points @ T_gripper_cam[:3, :3].T + T_gripper_cam[:3, 3]
+    assert (np.abs(local[:, 1]) < grasp.width / 2).mean() > 0.2
+    # the approach goes into the door, against the way it opens at the handle
+    assert grasp.approach @ truth.direction(1, g) < -0.9
+
+
+def test_ground_truth_masks_recover_grasp_and_direction(capture, frame):
+    from vitacman.perception import GroundTruthMasker
+
+    synthetic, _ = capture
+    truth = synthetic.ground_truth
+    masker = GroundTruthMasker(truth.movable_ids, truth.holdable_ids)
+    errors = {}
+    for method in ("oracle", "normal_only"):
+        result = _run(frame, truth, masker, method)
+        (part,) = result.parts
+        assert part.pair.holdable_index is not None and part.point_source == "grasp point"
+        _check_grasp(part.grasp, truth, _handle_points(synthetic))
+        assert np.linalg.norm(part.direction) == pytest.approx(1.0)
+        errors[method] = angle_deg(part.direction, truth.direction(1, part.direction_point))
+    print(f"direction error vs the joint: oracle {errors['oracle']:.2f} deg, "
+          f"normal_only {errors['normal_only']:.2f} deg")
+    assert errors["oracle"] < ORACLE_TOL_DEG and errors["normal_only"] < NORMAL_TOL_DEG
+
+
+def test_region_masks_on_the_capture(capture, frame):
+    from vitacman.perception import RegionMasker
+
+    synthetic, _ = capture
+    truth = synthetic.ground_truth
+    result = _run(frame, truth, RegionMasker(), "oracle")
+    (part,) = result.parts
+    door = (truth.movable_ids == 1) | (truth.holdable_ids == 1)
+    handle = truth.holdable_ids == 1
+    ious = [(m & t).sum() / (m | t).sum()
+            for m, t in ((part.pair.movable_mask, door), (part.pair.holdable_mask, handle))]
+    print(f"region masks on the render: door IoU {ious[0]:.3f}, handle IoU {ious[1]:.3f}")
+    assert ious[0] > 0.9 and ious[1] > 0.75
+    _check_grasp(part.grasp, truth, _handle_points(synthetic))
+    assert angle_deg(part.direction, truth.direction(1, part.direction_point)) < ORACLE_TOL_DEG
+
+
+def test_a_part_without_handle_is_reported_with_reasons(capture, frame, tmp_path):
+    from vitacman.perception import (
+        GripperModel,
+        GroundTruthDetector,
+        GroundTruthMasker,
+        run_pipeline,
+        write_outputs,
+    )
+    from vitacman.perception.pipeline import make_direction_stage
+
+    truth = capture[0].ground_truth
+
+    class DoorsOnly(GroundTruthDetector):  # a detector that misses the handle
+        def predict(self, rgb):
+            det = super().predict(rgb)
+            return det.select(det.labels == MOVABLE)
+
+    stage = make_direction_stage({"name": "normal_only", "flow_source": None, "estimator": {
+        "_target_": "vitacman.direction.NormalOnlyEstimator"}})
+    result = run_pipeline(frame, DoorsOnly(truth.movable_ids, truth.holdable_ids),
+                          GroundTruthMasker(truth.movable_ids, truth.holdable_ids), stage)
+    write_outputs(result, tmp_path, GripperModel())
+    (grasp,) = json.loads((tmp_path / "grasp_info.json").read_text())["pairs"]
+    assert grasp["grasp"] is None and "no handle" in grasp["reason"]
+    (direction,) = json.loads((tmp_path / "direction.json").read_text())["pairs"]
+    assert direction["point_source"].startswith("movable centroid")
+    d = np.asarray(direction["direction"])
+    assert angle_deg(d, truth.direction(1, direction["point"])) < NORMAL_TOL_DEG
+    (pair,) = json.loads((tmp_path / "pairs.json").read_text())["pairs"]
+    assert pair["holdable"] is None and pair["holdable_mask"] is None
+
+
+def _ply_counts(path):
+    header = path.read_text().split("end_header")[0].split("\n")
+    count = {line.split()[1]: int(line.split()[2]) for line in header
+             if line.startswith("element")}
+    return count["vertex"], count["face"]
+
+
+def test_cli_writes_every_output(capture, tmp_path):
+    import cv2
+
+    synthetic, paths = capture
+    truth = synthetic.ground_truth
+    done = subprocess.run(
+        [str(BIN / "vitacman-infer"), f"capture.color={paths['color']}",
+         f"capture.depth={paths['depth']}", f"capture.camera={paths['camera']}",
+         f"capture.ground_truth={paths['ground_truth']}", "detector=ground_truth",
+         f"paths.output_dir={tmp_path}"], capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr
+    (run_dir,) = (tmp_path / "infer" / "runs").iterdir()
+    expected = {"color.png", "depth.png", "depth_refined.png", "normals.png", "overlay.png",
+                "scene.ply", "pairs.json", "grasp_info.json", "direction.json",
+                "masks/pair_00_movable.png", "masks/pair_00_holdable.png"}
+    written = {str(p.relative_to(run_dir)) for p in run_dir.rglob("*") if p.is_file()}
+    assert expected <= written, expected - written
+    assert not [p for p in written if p.endswith(".tmp")]
+    depth = cv2.imread(str(run_dir / "depth.png"), cv2.IMREAD_UNCHANGED)
+    assert depth.dtype == np.uint16 and depth.shape == truth.movable_ids.shape
+    assert cv2.imread(str(run_dir / "normals.png")).shape == (*depth.shape, 3)
+    mask = cv2.imread(str(run_dir / "masks/pair_00_holdable.png"), cv2.IMREAD_UNCHANGED) > 0
+    assert (mask & (truth.holdable_ids == 1)).sum() / (mask | (truth.holdable_ids == 1)).sum() > 0.7
+
+    direction = json.loads((run_dir / "direction.json").read_text())
+    assert "normal_only" in direction["source"]  # no flow-net checkpoint given: says so
+    (d,) = direction["pairs"]
+    assert angle_deg(np.asarray(d["direction"]), truth.direction(1, d["point"])) < NORMAL_TOL_DEG
+    (g,) = json.loads((run_dir / "grasp_info.json").read_text())["pairs"]
+    T = np.asarray(g["grasp"]["T_cam_gripper"])
+    np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+    origin = np.asarray(g["grasp"]["grasp_point"]) + g["grasp"]["depth"] * T[:3, 2]
+    np.testing.assert_allclose(T[:3, 3], origin, atol=1e-9)
+    assert 0 < g["grasp"]["width"] < 0.085
+    assert np.linalg.norm(_handle_points(synthetic) - g["grasp"]["grasp_point"], axis=1
+                          ).min() < 0.01
+    vertices, faces = _ply_counts(run_dir / "scene.ply")
+    assert faces == 36 + 16  # one gripper (3 boxes of 12 triangles) and one arrow
+    assert vertices > 1000
+    assert "part 0: grasp width" in done.stdout
+
+
+def _copy(paths, tmp_path):
+    for p in paths.values():
+        shutil.copy(p, tmp_path / p.name)
+    for name in ("gt_movable.png", "gt_holdable.png"):
+        shutil.copy(paths["ground_truth"].parent / name, tmp_path / name)
+    return {k: tmp_path / p.name for k, p in paths.items()}
+
+
+def _compose(paths, *extra):
+    from vitacman.config import compose
+
+    return compose("infer", [f"capture.color={paths['color']}", f"capture.depth={paths['depth']}",
+                             f"capture.camera={paths['camera']}", *extra])
+
+
+def test_bad_inputs_are_errors_naming_the_file(capture, tmp_path):
+    import cv2
+
+    from vitacman.capture import CaptureError
+    from vitacman.perception import run_from_config
+
+    paths = _copy(capture[1], tmp_path)
+    gt = ["detector=ground_truth", f"capture.ground_truth={paths['ground_truth']}"]
+    out = tmp_path / "out"
+    with pytest.raises(CaptureError, match=r"nothere\.png: file not found"):
+        run_from_config(_compose({**paths, "color": tmp_path / "nothere.png"}, *gt), out)
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"\x89PNG but not really")
+    with pytest.raises(CaptureError, match=r"junk\.png: not a readable image"):
+        run_from_config(_compose({**paths, "depth": junk}, *gt), out)
+    zero = tmp_path / "zero.png"
+    cv2.imwrite(str(zero), np.zeros(cv2.imread(str(paths["depth"]), -1).shape, np.uint16))
+    with pytest.raises(CaptureError, match=r"zero\.png: depth image is all zero"):
+        run_from_config(_compose({**paths, "depth": zero}, *gt), out)
+    ini = tmp_path / "no_cy.ini"
+    text = paths["camera"].read_text().split("[DepthIntrinsic]")
+    ini.write_text(text[0] + "[DepthIntrinsic]" + text[1].replace("cy=", "c_y=", 1))
+    with pytest.raises(CaptureError, match=r"no_cy\.ini: missing key 'cy' in section "
+                                           r"\[DepthIntrinsic\]"):
+        run_from_config(_compose({**paths, "camera": ini}, *gt), out)
+    small = tmp_path / "small_color.png"
+    cv2.imwrite(str(small), np.zeros((10, 12, 3), np.uint8))
+    with pytest.raises(CaptureError, match=r"small_color\.png: image is 12x10 but"):
+        run_from_config(_compose({**paths, "color": small}, *gt), out)
+    # ground truth of another image size
+    cv2.imwrite(str(tmp_path / "gt_movable.png"), np.zeros((10, 12), np.uint16))
+    cv2.imwrite(str(tmp_path / "gt_holdable.png"), np.zeros((10, 12), np.uint16))
+    with pytest.raises(CaptureError, match=r"ground_truth\.json: part-id images are 12x10"):
+        run_from_config(_compose(paths, *gt), out)
+    assert not out.exists()  # nothing written for a bad input
+
+
+def test_stage_settings_fail_before_the_capture_is_read(tmp_path):
+    from vitacman.perception import run_from_config
+
+    fake = {k: tmp_path / f"nothere_{k}" for k in ("color", "depth", "camera")}
+    with pytest.raises(ValueError, match=r"no detector checkpoint: pass detector\.checkpoint"):
+        run_from_config(_compose(fake), tmp_path)
+    with pytest.raises(FileNotFoundError, match=r"detector checkpoint .*det\.ckpt does not"):
+        run_from_config(_compose(fake, f"detector.checkpoint={tmp_path / 'det.ckpt'}"), tmp_path)
+    with pytest.raises(ValueError, match="ground truth"):
+        run_from_config(_compose(fake, "detector=ground_truth"), tmp_path)
+    with pytest.raises(ValueError, match=r"ground-truth flow: pass capture\.ground_truth"):
+        run_from_config(_compose(fake, "method@direction=oracle"), tmp_path)
+    from vitacman.config import compose
+
+    with pytest.raises(ValueError, match=r"missing capture\.color, capture\.depth"):
+        run_from_config(compose("infer"), tmp_path)
