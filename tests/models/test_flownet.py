@@ -21,7 +21,7 @@ def test_output_shape_and_input_channels(features):
     net = build_flownet({**TINY_NET, "in_features": features})
     points, normals, mask = cloud()
     assert net(points, normals, mask).shape == (2, 512, 3)
-    assert net.features(normals, mask).shape == (2, 1 + 3 * ("normals" in features), 512)
+    assert net.features(normals, mask).shape == (2, 512, 1 + 3 * ("normals" in features))
 
 
 def test_published_layout_module_names_and_centroids():
@@ -30,18 +30,24 @@ def test_published_layout_module_names_and_centroids():
     assert top == {"sa1", "sa2", "sa3", "sa4", "fp4", "fp3", "fp2", "fp1", "mlp_out"}
     assert [net.sa1.radii, net.sa2.radii, net.sa3.radii, net.sa4.radii] == [
         [0.05, 0.1], [0.1, 0.2], [0.2, 0.4], [0.4, 0.8]]
-    assert net.sa1.nsamples == [16, 32] and net.sa1.mlps[0][0].in_channels == 4 + 3
-    assert net.mlp_out[-1].out_channels == 3
+    assert net.sa1.nsamples == [16, 32]
+    # the published weight layouts: 1x1 Conv2d in set abstraction, Conv1d in propagation/head
+    state = net.state_dict()
+    assert state["sa1.mlps.0.0.weight"].shape == (16, 4 + 3, 1, 1)
+    assert state["sa4.mlps.1.6.weight"].shape == (512, 384, 1, 1)
+    assert state["fp1.mlp.0.weight"].shape == (128, 256 + 4, 1)
+    assert state["mlp_out.0.weight"].shape == (128, 128, 1)
+    assert state["mlp_out.4.weight"].shape == (3, 128, 1) and state["mlp_out.4.bias"].shape == (3,)
+    assert sum(p.numel() for p in net.parameters()) == 3_025_187
 
 
 def test_centroid_counts_are_n_over_4_16_64_256():
     net = build_flownet(TINY_NET)
-    xyz, feats, sizes = torch.rand(1, 8192, 3), torch.zeros(1, 4, 8192), []
+    xyz, feats, sizes = torch.rand(1, 8192, 3), torch.zeros(1, 8192, 4), []
     for i in range(1, 5):
         xyz, feats = getattr(net, f"sa{i}")(xyz, feats)
         sizes.append(xyz.shape[1])
     assert sizes == [2048, 512, 128, 32]
-    assert net.mlp_out[-1].out_channels == 3
 
 
 def test_translation_invariance_from_centring():

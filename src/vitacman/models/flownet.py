@@ -21,7 +21,12 @@ from collections.abc import Mapping, Sequence
 import torch
 from torch import nn
 
-from vitacman.models.pointnet2 import FeaturePropagation, SetAbstractionMSG
+from vitacman.models.pointnet2 import (
+    FeaturePropagation,
+    PointwiseBatchNorm,
+    PointwiseConv,
+    SetAbstractionMSG,
+)
 
 FEATURE_CHANNELS = {"mask": 1, "normals": 3}
 
@@ -68,17 +73,18 @@ class FlowNet(nn.Module):
         widths = [c_up, *head]
         layers: list[nn.Module] = []
         for a, b in zip(widths[:-1], widths[1:], strict=True):
-            layers += [nn.Conv1d(a, b, 1, bias=False), nn.BatchNorm1d(b), nn.ReLU(inplace=True)]
-        self.mlp_out = nn.Sequential(*layers, nn.Dropout(dropout), nn.Conv1d(widths[-1], 3, 1))
+            layers += [PointwiseConv(a, b, dim=1), PointwiseBatchNorm(b), nn.ReLU()]
+        self.mlp_out = nn.Sequential(*layers, nn.Dropout(dropout),
+                                     PointwiseConv(widths[-1], 3, dim=1, bias=True))
         # start from the zero flow: flows are centimetres, a random head would predict metres
         nn.init.zeros_(self.mlp_out[-1].weight)
         nn.init.zeros_(self.mlp_out[-1].bias)
 
     def features(self, normals: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        """Per-point input features (B, C, N) from normals (B, N, 3) and mask (B, N)."""
+        """Per-point input features (B, N, C) from normals (B, N, 3) and mask (B, N)."""
         m = mask.to(normals.dtype)[..., None]
         parts = {"mask": m, "normals": normals * m}
-        return torch.cat([parts[f] for f in self.in_features], dim=-1).transpose(1, 2)
+        return torch.cat([parts[f] for f in self.in_features], dim=-1)
 
     def forward(self, points: torch.Tensor, normals: torch.Tensor,
                 mask: torch.Tensor) -> torch.Tensor:
@@ -92,7 +98,7 @@ class FlowNet(nn.Module):
         h = feats[4]
         for i in (4, 3, 2, 1):
             h = getattr(self, f"fp{i}")(xyz[i - 1], xyz[i], feats[i - 1], h)
-        flow = self.output_scale * self.mlp_out(h).transpose(1, 2)
+        flow = self.output_scale * self.mlp_out(h)
         return flow * mask.to(flow.dtype)[..., None] if self.mask_output else flow
 
 

@@ -1,13 +1,20 @@
 """PointNet++ building blocks in plain torch (no compiled extensions), batched over clouds.
 
 Shapes: B clouds, N points, S sampled centroids, K neighbours, C feature channels. Coordinates
-are (B, N, 3) in any metric frame; features are channels-first (B, C, N) as in the original
-PointNet++ code. Ops follow the reference CUDA kernels' semantics (Qi et al. 2017):
+are (B, N, 3) in any metric frame; features are channels-last (B, N, C), so grouping is a row
+gather and the shared MLPs are matrix products over the last axis. Ops follow the reference
+CUDA kernels' semantics (Qi et al. 2017):
 
 - `farthest_point_sample`: starts at point 0, then greedily the point farthest from the set.
 - `ball_query`: the first K points (in index order) within `radius` of each centroid; slots
   left over repeat the first one found (a centroid is a point of the cloud, so one exists).
 - `three_interpolate`: inverse-distance weights of the 3 nearest known points.
+
+The shared MLPs keep the published module layout (1x1 `Conv2d`/`Conv1d` weights, batch norm,
+ReLU, in an `nn.Sequential`), so released state dicts load unchanged; they run as matrix
+products on channels-last tensors (`PointwiseConv`, `PointwiseBatchNorm`), and the first layer
+of each set-abstraction scale is applied to the N points before grouping (it is linear:
+W [p - c; f] = W [p; f] - W_xyz c), not to the S x K grouped copies.
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -26,75 +34,111 @@ def square_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     dtype = torch.promote_types(torch.promote_types(a.dtype, b.dtype), torch.float32)
     with torch.autocast(a.device.type, enabled=False):
         a, b = a.to(dtype), b.to(dtype)
-        d = (a * a).sum(-1, keepdim=True) - 2 * a @ b.transpose(1, 2) + (b * b).sum(-1)[:, None, :]
+        d = torch.baddbmm((b * b).sum(-1)[:, None, :], a, b.transpose(1, 2), alpha=-2)
+        d += (a * a).sum(-1, keepdim=True)
     return d.clamp_min_(0)
 
 
 def gather_points(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-    """x (B, N, C) gathered at idx (B, ...) -> (B, ..., C)."""
-    batch = torch.arange(x.shape[0], device=x.device).view(-1, *([1] * (idx.dim() - 1)))
-    return x[batch, idx]
+    """x (B, N, C) gathered at idx (B, ...) -> (B, ..., C) (one row lookup; its gradient is
+    an index_add, not an accumulating index_put)."""
+    B, N, C = x.shape
+    offset = (torch.arange(B, device=x.device) * N).view(-1, *([1] * (idx.dim() - 1)))
+    return x.reshape(B * N, C).index_select(0, (idx + offset).reshape(-1)).view(*idx.shape, C)
 
 
+@torch.no_grad()
 def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
     """Indices (B, npoint) of a farthest-point sampling of xyz (B, N, 3), starting at point 0.
 
     The loop runs over the npoint picks (inherently sequential); each step is batched over
-    clouds and points.
+    clouds and points, on coordinate planes (3, B, N) into preallocated buffers.
     """
     B, N, _ = xyz.shape
     if not 0 < npoint <= N:
         raise ValueError(f"farthest_point_sample: npoint must be in [1, {N}], got {npoint}")
-    idx = torch.zeros(B, npoint, dtype=torch.long, device=xyz.device)
+    planes = xyz.permute(2, 0, 1).contiguous()  # (3, B, N)
+    flat = planes.view(3, B * N)
+    offset = torch.arange(B, device=xyz.device) * N
     nearest = torch.full((B, N), float("inf"), dtype=xyz.dtype, device=xyz.device)
-    batch = torch.arange(B, device=xyz.device)
+    diff, d = torch.empty_like(planes), torch.empty_like(nearest)
     last = torch.zeros(B, dtype=torch.long, device=xyz.device)
-    for i in range(1, npoint):
-        d = ((xyz - xyz[batch, last][:, None, :]) ** 2).sum(-1)
-        nearest = torch.minimum(nearest, d)
+    picks = [last]
+    for _ in range(1, npoint):
+        torch.sub(planes, flat[:, last + offset][:, :, None], out=diff)
+        torch.sum(diff.square_(), 0, out=d)
+        torch.minimum(nearest, d, out=nearest)
         last = nearest.argmax(-1)
-        idx[:, i] = last
-    return idx
+        picks.append(last)
+    return torch.stack(picks, 1)
 
 
+@torch.no_grad()
 def ball_query(xyz: torch.Tensor, centroids: torch.Tensor, radius: float, nsample: int,
                sqdist: torch.Tensor | None = None) -> torch.Tensor:
     """Indices (B, S, nsample) of the first nsample points of xyz (B, N, 3) within `radius` of
     each centroid (B, S, 3), padded with the first one; `sqdist` (B, S, N) may be passed in to
-    share it between radii."""
+    share it between radii.
+
+    No sort: the running count of points inside (B, S, N) is non-decreasing along N, so the
+    j-th point inside is where the count first reaches j (a binary search per slot)."""
     N = xyz.shape[1]
     if sqdist is None:
         sqdist = square_distance(centroids, xyz)
-    order = torch.arange(N, device=xyz.device, dtype=torch.int32).expand_as(sqdist)
-    key = torch.where(sqdist <= radius * radius, order, torch.full_like(order, N))
-    k = min(nsample, N)
-    idx = key.topk(k, dim=-1, largest=False, sorted=True).values.long()
-    idx = torch.where(idx == N, idx[..., :1], idx)
-    if k < nsample:
-        idx = torch.cat([idx, idx[..., :1].expand(*idx.shape[:-1], nsample - k)], dim=-1)
-    return idx
+    count = (sqdist <= radius * radius).cumsum(-1, dtype=torch.int32)
+    slots = torch.arange(1, nsample + 1, device=xyz.device, dtype=torch.int32)
+    idx = torch.searchsorted(count, slots.expand(*count.shape[:2], nsample).contiguous())
+    return torch.where(idx == N, idx[..., :1], idx)
 
 
 def three_interpolate(xyz: torch.Tensor, known_xyz: torch.Tensor, known_feats: torch.Tensor,
                       eps: float = 1e-8) -> torch.Tensor:
-    """Features (B, C, N) at xyz (B, N, 3), interpolated from known_feats (B, C, M) at
+    """Features (B, N, C) at xyz (B, N, 3), interpolated from known_feats (B, M, C) at
     known_xyz (B, M, 3) with weights 1/d (Euclidean) of the 3 (or M, if fewer) nearest."""
     M = known_xyz.shape[1]
     if M == 1:
-        return known_feats.expand(-1, -1, xyz.shape[1])
-    d2, idx = square_distance(xyz, known_xyz).topk(min(3, M), dim=-1, largest=False)
-    w = 1.0 / (d2.sqrt() + eps)
-    w = w / w.sum(-1, keepdim=True)  # (B, N, 3)
-    neighbours = gather_points(known_feats.transpose(1, 2), idx)  # (B, N, 3, C)
-    return (w[..., None] * neighbours).sum(2).transpose(1, 2)
+        return known_feats.expand(-1, xyz.shape[1], -1)
+    with torch.no_grad():
+        d2, idx = square_distance(xyz, known_xyz).topk(min(3, M), dim=-1, largest=False)
+        w = 1.0 / (d2.sqrt() + eps)
+        w = (w / w.sum(-1, keepdim=True)).to(known_feats.dtype)  # (B, N, 3)
+    neighbours = gather_points(known_feats, idx)  # (B, N, 3, C)
+    return (w[..., None] * neighbours).sum(2)
+
+
+class PointwiseConv(nn.Module):
+    """A 1x1 convolution's weight (C_out, C_in, 1[, 1]) (and bias) applied as a matrix product
+    over the last axis: (..., C_in) -> (..., C_out). Initialised and named as `nn.Conv2d` /
+    `nn.Conv1d` (`weight`, `bias`), so the published state dicts load."""
+
+    def __init__(self, c_in: int, c_out: int, dim: int = 2, bias: bool = False):
+        super().__init__()
+        conv = (nn.Conv2d if dim == 2 else nn.Conv1d)(c_in, c_out, 1, bias=bias)
+        self.weight, self.bias = conv.weight, conv.bias
+
+    @property
+    def matrix(self) -> torch.Tensor:
+        return self.weight.flatten(1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return F.linear(x, self.matrix, self.bias)
+
+
+class PointwiseBatchNorm(nn.BatchNorm1d):
+    """Batch norm of channels-last (..., C) features, statistics over every other axis (what
+    `nn.BatchNorm2d` does on (B, C, S, K)); the same parameters and buffers."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return super().forward(x.reshape(-1, x.shape[-1])).view(x.shape)
 
 
 def shared_mlp(widths: Sequence[int], dim: int = 2) -> nn.Sequential:
-    """1x1 convolutions + batch norm + ReLU over widths[0] -> ... -> widths[-1]."""
-    conv, norm = (nn.Conv2d, nn.BatchNorm2d) if dim == 2 else (nn.Conv1d, nn.BatchNorm1d)
+    """Pointwise layers + batch norm + ReLU over widths[0] -> ... -> widths[-1], on
+    channels-last input; `dim` names the published weight layout (2: Conv2d, 1: Conv1d)."""
     layers: list[nn.Module] = []
     for c_in, c_out in zip(widths[:-1], widths[1:], strict=True):
-        layers += [conv(c_in, c_out, 1, bias=False), norm(c_out), nn.ReLU(inplace=True)]
+        layers += [PointwiseConv(c_in, c_out, dim), PointwiseBatchNorm(c_out),
+                   nn.ReLU()]
     return nn.Sequential(*layers)
 
 
@@ -113,20 +157,19 @@ class SetAbstractionMSG(nn.Module):
         self.out_channels = sum(widths[-1] for widths in mlps)
 
     def forward(self, xyz: torch.Tensor, feats: torch.Tensor | None):
-        """xyz (B, N, 3), feats (B, C, N) or None -> centroids (B, S, 3), feats (B, C', S)."""
+        """xyz (B, N, 3), feats (B, N, C) or None -> centroids (B, S, 3), feats (B, S, C')."""
         npoint = max(1, xyz.shape[1] // self.npoint_ratio)
         centroids = gather_points(xyz, farthest_point_sample(xyz, npoint))
         sqdist = square_distance(centroids, xyz)
-        point_feats = None if feats is None else feats.transpose(1, 2)  # (B, N, C)
+        point_in = xyz if feats is None else torch.cat([xyz, feats.to(xyz.dtype)], dim=-1)
         out = []
         for radius, nsample, mlp in zip(self.radii, self.nsamples, self.mlps, strict=True):
             idx = ball_query(xyz, centroids, radius, nsample, sqdist)
-            grouped = gather_points(xyz, idx) - centroids[:, :, None, :]  # (B, S, K, 3)
-            if point_feats is not None:
-                grouped = torch.cat([grouped, gather_points(point_feats, idx)], dim=-1)
-            h = mlp(grouped.permute(0, 3, 1, 2))  # (B, C', S, K)
-            out.append(h.amax(-1))
-        return centroids, torch.cat(out, dim=1)
+            first = mlp[0].matrix  # (C1, 3 + C): its xyz columns act on p - centroid
+            h = (gather_points(F.linear(point_in, first), idx)
+                 - F.linear(centroids, first[:, :3])[:, :, None, :])  # (B, S, K, C1)
+            out.append(mlp[1:](h).amax(2))
+        return centroids, torch.cat(out, dim=-1)
 
 
 class FeaturePropagation(nn.Module):
@@ -140,7 +183,9 @@ class FeaturePropagation(nn.Module):
 
     def forward(self, xyz: torch.Tensor, known_xyz: torch.Tensor, skip: torch.Tensor | None,
                 known_feats: torch.Tensor) -> torch.Tensor:
+        """xyz (B, N, 3), known_xyz (B, M, 3), skip (B, N, C_s) or None, known_feats (B, M, C)
+        -> (B, N, C')."""
         h = three_interpolate(xyz, known_xyz, known_feats)
         if skip is not None:
-            h = torch.cat([h, skip], dim=1)
+            h = torch.cat([h, skip], dim=-1)
         return self.mlp(h)
