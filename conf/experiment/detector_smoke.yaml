@@ -26,12 +26,12 @@ model:
     lr: 3.0e-4
     weight_decay: 1.0e-4
     scheduler: cosine
-    warmup_steps: 100
+    warmup_steps: 50
 datamodule:
   batch_size: 8
   num_workers: 2
 trainer:
-  max_epochs: 30
+  max_epochs: 12
   gradient_clip_val: 0.1
   log_every_n_steps: 10
 checkpoint:
