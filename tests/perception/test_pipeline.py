@@ -255,3 +255,54 @@ def test_stage_settings_fail_before_the_capture_is_read(tmp_path):
 
     with pytest.raises(ValueError, match=r"missing capture\.color, capture\.depth"):
         run_from_config(compose("infer"), tmp_path)
+
+
+def test_a_flow_net_checkpoint_feeds_the_estimator(capture, frame, tmp_path):
+    """An (untrained, tiny) flow net in the exported format: its flow reaches the estimator,
+    zero off the part (masked output), and the source names the checkpoint."""
+    import torch
+
+    from vitacman.config import compose
+    from vitacman.models.lightning import build_net
+    from vitacman.perception import (
+        GroundTruthDetector,
+        GroundTruthMasker,
+        PipelineSettings,
+        run_pipeline,
+    )
+    from vitacman.perception.pipeline import make_direction_stage
+
+    tiny = {"in_features": ["mask", "normals"], "head": [16], "dropout": 0.0, "mask_output": True,
+            "sa": [{"npoint_ratio": 4, "radii": [0.05, 0.1], "nsamples": [8, 8],
+                    "mlps": [[8], [8]]}] * 4, "fp": [[16], [16], [16], [16]]}
+    config = {"name": "flownet", "kind": "vitacman", "net": tiny}
+    net = build_net(config)
+    torch.manual_seed(0)
+    for p in net.parameters():  # random weights everywhere (the head starts at zero)
+        p.data.normal_(0.0, 0.3)
+    ckpt = tmp_path / "model.pt"
+    torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, ckpt)
+    cfg = compose("infer", [f"direction.checkpoint={ckpt}", "direction.num_points=1024"]).direction
+    stage = make_direction_stage(cfg)
+    assert str(ckpt) in stage.source and stage.estimator.name == "vitacman"
+    truth = capture[0].ground_truth
+    seen = []
+
+    class Recording:  # the stage's own flow, recorded on its way to the estimator
+        def __call__(self, cloud, pair):
+            flow = stage.flow(cloud, pair)
+            seen.append((cloud, flow))
+            return flow
+
+    result = run_pipeline(frame, GroundTruthDetector(truth.movable_ids, truth.holdable_ids),
+                          GroundTruthMasker(truth.movable_ids, truth.holdable_ids),
+                          stage.__class__(stage.estimator, Recording(), stage.source),
+                          settings=PipelineSettings(max_points=2000))
+    ((cloud, flow),) = seen
+    assert flow.shape == cloud.points.shape and np.isfinite(flow).all()
+    assert not flow[~cloud.movable].any() and flow[cloud.movable].any()
+    (part,) = result.parts
+    assert (part.direction is not None) != bool(part.direction_reason)
+    wrong = compose("infer", ["method@direction=flowbot3d", f"direction.checkpoint={ckpt}"])
+    with pytest.raises(ValueError, match="flowbot3d"):
+        make_direction_stage(wrong.direction)
