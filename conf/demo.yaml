@@ -21,7 +21,7 @@ demo:
     per_category: 3
     overrides: []
   dataset:                     # vitacman-build
-    overrides: [dataset=smoke, dataset.views_per_object=8, dataset.max_objects_per_split_category=null]
+    overrides: [dataset=smoke, dataset.views_per_object=6, dataset.max_objects_per_split_category=null]
   train:                       # vitacman-train, one run per model
     models: [flownet, flownet_no_normal, flowbot3d]
     experiment: flownet_smoke
@@ -29,5 +29,9 @@ demo:
     overrides: [trainer.max_epochs=15]
   direction:                   # vitacman-eval eval=direction
     overrides: []
-  rollout:                     # vitacman-eval eval=rollout
-    overrides: []
+  rollout:                     # vitacman-eval eval=rollout: every method's direction, Tac-Man and
+    overrides:                 # open loop, plus the true direction rotated by 30 and 60 deg
+      - eval.max_parts=3
+      - eval.controllers=[tacman,open_loop]
+      - eval.oracle_rotated_deg=[30,60]
+      - eval.control.controllers.tacman.step=5.0e-4

@@ -54,7 +54,8 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
         stages.append(Stage(
             name, "train",
             (f"seed={seed}", f"experiment={demo['train']['experiment']}", f"model={model}",
-             f"datamodule.dataset={dataset}", "logger=csv",
+             f"datamodule.dataset={dataset}",
+             f"datamodule.num_points={demo['train']['num_points']}", "logger=csv",
              *_listed(demo["train"]["overrides"])),
             ("checkpoints/best.ckpt",), after=("dataset",), title=f"Training: {model}"))
         checkpoints[METHOD_OF_MODEL[model]] = root / name / "checkpoints" / "best.ckpt"
