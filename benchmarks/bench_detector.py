@@ -1,0 +1,93 @@
+"""Benchmark: the part detector on this machine, CPU scale (experiment=detector_smoke: 256x192,
+6-block 192-wide ViT/16, 3 decoder layers) vs the paper's model (model=detector: ViT-S/16 at
+512x384, 6 decoder layers).
+
+Prints inference milliseconds per image (batch 1, median of repeats, including
+post-processing), training images per second (forward + set loss with Hungarian matching +
+backward + AdamW on batches of `--batch` images with 4 boxes each), parameter counts, and the
+ratios paper/smoke measured in the same run.
+
+    python benchmarks/bench_detector.py [--batch 2] [--repeats 5] [--threads N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from vitacman.config import compose
+from vitacman.models.detector.losses import SetCriterion
+from vitacman.models.detector.net import build_detector
+from vitacman.models.detector.predictor import Detector
+
+SIZES = {"smoke": ["experiment=detector_smoke"], "paper": ["model=detector"]}
+
+
+def model_config(size: str) -> dict:
+    cfg = compose("train", SIZES[size] + ["datamodule=coco"])
+    return OmegaConf.to_container(cfg.model, resolve=True)
+
+
+def timed(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def measure(size: str, batch: int, repeats: int) -> dict:
+    model = model_config(size)
+    net = build_detector(model["net"])
+    width, height = model["net"]["image_size"]
+    rgb = np.random.default_rng(0).integers(0, 255, (height, width, 3), dtype=np.uint8)
+    detector = Detector(net, model["net"]["postprocess"])
+    infer = timed(lambda: detector.predict(rgb), repeats)
+
+    net.train()
+    criterion = SetCriterion(**model["loss"])
+    opt = torch.optim.AdamW(net.parameters(), lr=1e-4)
+    images = torch.rand(batch, 3, height, width)
+    boxes = torch.tensor([[0.3, 0.5, 0.3, 0.6], [0.7, 0.5, 0.3, 0.6],
+                          [0.42, 0.5, 0.03, 0.15], [0.58, 0.5, 0.03, 0.15]])
+    targets = [{"labels": torch.tensor([1, 1, 0, 0]), "boxes": boxes} for _ in range(batch)]
+
+    def step():
+        opt.zero_grad()
+        criterion(net(images), targets)["loss"].backward()
+        opt.step()
+
+    train = timed(step, repeats)
+    return {"params_M": sum(p.numel() for p in net.parameters()) / 1e6,
+            "infer_ms": 1e3 * infer, "train_img_s": batch / train,
+            "size": f"{width}x{height}"}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--batch", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=None)
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    results = {size: measure(size, args.batch, args.repeats) for size in SIZES}
+    print(f"detector benchmark ({torch.get_num_threads()} threads, batch {args.batch})")
+    for size, r in results.items():
+        print(f"  {size:6s} {r['size']:>8s}  {r['params_M']:6.2f} M params  inference "
+              f"{r['infer_ms']:8.1f} ms/image  training {r['train_img_s']:6.2f} images/s")
+    s, p = results["smoke"], results["paper"]
+    print(f"  paper/smoke: inference {p['infer_ms'] / s['infer_ms']:.1f}x, training throughput "
+          f"{p['train_img_s'] / s['train_img_s']:.2f}x, parameters "
+          f"{p['params_M'] / s['params_M']:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
