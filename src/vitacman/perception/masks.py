@@ -190,10 +190,9 @@ class Sam2Masker:
         path = Path(checkpoint)
         if not path.is_file():
             raise FileNotFoundError(f"SAM2 checkpoint {path} does not exist")
-        from sam2.build_sam import build_sam2
         from sam2.sam2_image_predictor import SAM2ImagePredictor
 
-        self.predictor = SAM2ImagePredictor(build_sam2(model_cfg, str(path), device=device))
+        self.predictor = SAM2ImagePredictor(_build_sam2(model_cfg, path, device))
         self.max_hole_area = max_hole_area
 
     def __call__(self, rgb: np.ndarray, depth: np.ndarray, detections: Detections) -> Detections:
@@ -206,6 +205,24 @@ class Sam2Masker:
             pred = np.asarray(pred).reshape(len(detections), *detections.image_size) > 0
             masks = np.stack([fill_holes(m, self.max_hole_area) for m in pred])
         return detections.with_masks(masks)
+
+
+def _build_sam2(model_cfg: str, checkpoint: Path, device: str):
+    """SAM2's `build_sam2`, which composes its config through Hydra's global state: inside a
+    Hydra app (vitacman-infer) that state points at our configs, so SAM2's own config module is
+    put in place for the call and the previous state restored after it."""
+    from hydra import initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.initialize import get_gh_backup, restore_gh_from_backup
+    from sam2.build_sam import build_sam2
+
+    backup = get_gh_backup()
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module("sam2", version_base="1.2"):
+            return build_sam2(model_cfg, str(checkpoint), device=device)
+    finally:
+        restore_gh_from_backup(backup)
 
 
 # ------------------------------------------------------------------------------- ground truth
