@@ -1,6 +1,9 @@
 # COCO mAP of a trained detector on the held-out split of a built dataset.
 #   vitacman-eval eval=detection eval.checkpoint=<run>/checkpoints/best.ckpt \
 #       eval.dataset=data/datasets/<name>
+defaults:
+  - /mask@mask: auto          # the mask stage (SAM2 with mask.sam2.checkpoint, else region)
+
 name: detection
 checkpoint: null              # a vitacman-train detector checkpoint (best.ckpt or model.pt)
 dataset: ${paths.data_dir}/datasets/smoke_procedural_seed${seed}   # a vitacman-build root
@@ -11,3 +14,5 @@ device: cpu
 progress: true
 grid_images: 12               # predictions.png: evenly spaced images of the split
 grid_score_threshold: 0.3     # boxes drawn in predictions.png
+mask_stage: false             # true: also score masks from the mask stage of eval.mask
+mask_score_threshold: 0.3     # detections passed to the mask stage

@@ -3,8 +3,11 @@
 Every image of `<dataset>/coco/<split>/` is run through `load_detector(eval.checkpoint)` with
 the score threshold `eval.score_threshold` (low, as COCO AP wants the whole precision-recall
 curve); boxes are scored with pycocotools (AP@[.50:.95], AP50, AP75, APs, APm, APl) over both
-classes and per class. Masks are scored the same way ("segm") when the detections carry masks
-(a mask stage has run); otherwise the table says they were not evaluated.
+classes and per class. Masks are scored the same way ("segm") when `eval.mask_stage` is true:
+the detections scoring at least `eval.mask_score_threshold` go through the mask stage of
+`eval.mask` (`vitacman.perception.masks.make_masker`: SAM2 with a local checkpoint, else the
+depth/colour region), with each view's depth read from the dataset's shards by sample id;
+otherwise the table says masks were not evaluated.
 
 Outputs in the run directory: `results.json` (the metrics, counts, settings, seconds per
 image), `metrics.csv`, `table.md` (the paper's layout), `detections.json` (COCO results format)
@@ -47,19 +50,43 @@ def detection_results(detections: Detections, image_id: int) -> list[dict]:
     return results
 
 
-def run_detector(detector, split_dir: Path, gt: COCO, batch_size: int,
-                 progress: bool) -> tuple[list[dict], dict[int, Detections], float]:
-    """COCO results of every image, the Detections per image id, and seconds per image."""
+class DepthLookup:
+    """The stored depth (H, W) float32 metres of a view, by sample id, from the shards of the
+    dataset whose COCO set is evaluated."""
+
+    def __init__(self, dataset: Path, split: str):
+        from vitacman.data.datamodule import find_manifest
+        from vitacman.data.shards import ViewDataset
+
+        self.views = ViewDataset(find_manifest(dataset), fields=("depth",), split=split)
+        self.index = {e["sample_id"]: i for i, e in enumerate(self.views.entries)}
+
+    def __call__(self, sample_id: str) -> np.ndarray:
+        if sample_id not in self.index:
+            raise ValueError(f"view {sample_id!r} of the COCO set is not in the shards")
+        return self.views[self.index[sample_id]]["depth"]
+
+
+def run_detector(detector, split_dir: Path, gt: COCO, batch_size: int, progress: bool,
+                 masker=None, depth: DepthLookup | None = None,
+                 mask_score_threshold: float = 0.3) -> tuple[list[dict], list[dict],
+                                                             dict[int, Detections], float]:
+    """Box results and mask results (empty without a masker) of every image, the Detections
+    per image id, and seconds per image."""
     image_ids = sorted(gt.getImgIds())
-    results, per_image = [], {}
+    results, mask_results, per_image = [], [], {}
     start = time.perf_counter()
     batches = [image_ids[i:i + batch_size] for i in range(0, len(image_ids), batch_size)]
     for ids in tqdm(batches, desc="detection eval", unit="batch", disable=not progress):
         images = [read_rgb(split_dir / "images" / gt.imgs[i]["file_name"]) for i in ids]
-        for image_id, dets in zip(ids, detector.predict_batch(images), strict=True):
+        for image_id, rgb, dets in zip(ids, images, detector.predict_batch(images), strict=True):
             per_image[image_id] = dets
             results += detection_results(dets, image_id)
-    return results, per_image, (time.perf_counter() - start) / max(1, len(image_ids))
+            if masker is not None:
+                kept = dets.select(dets.scores >= mask_score_threshold)
+                masked = masker(rgb, depth(gt.imgs[image_id]["sample_id"]), kept)
+                mask_results += detection_results(masked, image_id)
+    return results, mask_results, per_image, (time.perf_counter() - start) / max(1, len(image_ids))
 
 
 def _cell(value: float | None) -> str:
@@ -80,7 +107,10 @@ def markdown_table(metrics: dict) -> str:
             lines.append(f"| {label}, {group} | " + " | ".join(_cell(values[m]) for m in METRICS)
                          + " |")
     if metrics.get("segm") is None:
-        lines += ["", "Masks: not evaluated (the detections carry no masks: no mask stage ran)."]
+        lines += ["", "Masks: not evaluated (no mask stage ran: eval.mask_stage=true runs one)."]
+    else:
+        lines += ["", f"Masks: {metrics['mask_stage']}, on detections scoring at least "
+                  f"{metrics['mask_score_threshold']}."]
     return "\n".join(lines) + "\n"
 
 
@@ -129,20 +159,28 @@ def prediction_grid(split_dir: Path, gt: COCO, per_image: dict[int, Detections],
 
 
 def evaluate_detector(checkpoint: Path, dataset: Path, split: str, score_threshold: float,
-                      batch_size: int = 8, progress: bool = True,
-                      device: str = "cpu") -> tuple[dict, list[dict], dict, COCO, Path]:
-    """(results.json content, COCO results, Detections per image, the ground truth, the
-    split folder)."""
+                      batch_size: int = 8, progress: bool = True, device: str = "cpu",
+                      mask: dict | None = None, mask_score_threshold: float = 0.3
+                      ) -> tuple[dict, list[dict], dict, COCO, Path]:
+    """(results.json content, COCO box results, Detections per image, the ground truth, the
+    split folder); `mask`: a `mask` group config to score masks too (None: boxes only)."""
     split_dir = coco_split_dir(dataset, split)
     with contextlib.redirect_stdout(io.StringIO()):
         gt = COCO(str(split_dir / "annotations.json"))
     if not gt.getImgIds():
         raise ValueError(f"{split_dir / 'annotations.json'} has no images")
     detector = load_detector(checkpoint, device, {"score_threshold": score_threshold})
-    results, per_image, seconds = run_detector(detector, split_dir, gt, batch_size, progress)
-    has_masks = any(d.masks is not None for d in per_image.values())
+    masker, description, depth = None, None, None
+    if mask is not None:
+        from vitacman.perception.masks import make_masker
+
+        masker, description = make_masker(mask)
+        depth = DepthLookup(dataset, split)
+    results, mask_results, per_image, seconds = run_detector(
+        detector, split_dir, gt, batch_size, progress, masker, depth, mask_score_threshold)
     metrics = {"bbox": coco_map(gt, results, "bbox"),
-               "segm": coco_map(gt, results, "segm") if has_masks else None}
+               "segm": coco_map(gt, mask_results, "segm") if masker is not None else None,
+               "mask_stage": description, "mask_score_threshold": mask_score_threshold}
     summary = {"checkpoint": str(checkpoint), "dataset": str(dataset), "split": split,
                "images": len(per_image), "annotations": len(gt.getAnnIds()),
                "detections": len(results), "score_threshold": score_threshold,
@@ -158,9 +196,12 @@ def run_eval(cfg, out_dir: Path) -> str:
     if not e.get("checkpoint"):
         raise ValueError("eval.checkpoint is not set: pass eval.checkpoint=<run>/checkpoints/"
                          "best.ckpt (or model.pt) of a vitacman-train detector run")
+    from omegaconf import OmegaConf
+
+    mask = OmegaConf.to_container(e.mask, resolve=True) if e.mask_stage else None
     summary, results, per_image, gt, split_dir = evaluate_detector(
         Path(e.checkpoint), Path(e.dataset), e.split, float(e.score_threshold),
-        int(e.batch_size), bool(e.progress), str(e.device))
+        int(e.batch_size), bool(e.progress), str(e.device), mask, float(e.mask_score_threshold))
     out_dir = Path(out_dir)
     table = markdown_table(summary)
     paths = [write_json_atomic(out_dir / "results.json", summary),
