@@ -10,21 +10,14 @@ import pytest
 BIN = Path(sys.executable).parent
 APP = Path(__file__).parent / "hydra_app.py"
 
-NOT_YET = {
-    "vitacman-infer": "real RGB-D inference",
-    "vitacman-demo": "the end-to-end demo",
-}
-
-
 def run(*args, **kw):
     return subprocess.run([*map(str, args)], capture_output=True, text=True, timeout=120, **kw)
 
 
-@pytest.mark.parametrize("entry_point", sorted(NOT_YET))
-def test_unfinished_entry_points_exit_cleanly(entry_point, tmp_path):
-    done = run(BIN / entry_point, f"paths.output_dir={tmp_path}")
-    assert done.returncode == 2, done.stderr
-    assert NOT_YET[entry_point] in done.stderr and "not implemented yet" in done.stderr
+def test_unknown_evaluation_is_a_clear_error(tmp_path):
+    done = run(BIN / "vitacman-eval", "eval.name=bogus", f"paths.output_dir={tmp_path}")
+    assert done.returncode == 1 and "unknown eval=bogus" in done.stderr
+    assert "detection, direction, rollout" in done.stderr
     assert "Traceback" not in done.stderr + done.stdout
 
 

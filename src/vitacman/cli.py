@@ -17,16 +17,6 @@ from vitacman.config import CONF_DIR
 _MAIN = {"config_path": str(CONF_DIR), "version_base": "1.3"}
 
 
-def _not_yet(entry_point: str, what: str) -> None:
-    """Exit cleanly (status 2, no traceback) for an entry point whose stage is not built yet."""
-    print(
-        f"{entry_point}: {what} is not implemented yet in this version of vitacman; "
-        "the configuration composed fine, nothing was run.",
-        file=sys.stderr,
-    )
-    sys.exit(2)
-
-
 def _fail(entry_point: str, err: Exception) -> None:
     """Exit with status 1 and the error's message (bad input is not a crash: no traceback)."""
     print(f"{entry_point}: {err}", file=sys.stderr)
@@ -114,12 +104,7 @@ def evaluate(cfg: DictConfig) -> None:
     if cfg.eval.name not in EVALUATORS:
         _fail("vitacman-eval", ValueError(f"unknown eval={cfg.eval.name}; "
                                           f"known: {', '.join(sorted(EVALUATORS))}"))
-    try:
-        module = importlib.import_module(EVALUATORS[cfg.eval.name])
-    except ModuleNotFoundError as err:
-        if err.name != EVALUATORS[cfg.eval.name]:
-            raise
-        _not_yet("vitacman-eval", f"eval={cfg.eval.name}")
+    module = importlib.import_module(EVALUATORS[cfg.eval.name])
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         summary = module.run_eval(cfg, out_dir)
