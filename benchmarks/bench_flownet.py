@@ -6,7 +6,9 @@ peak memory of that forward pass over what was held before it (GPU: the allocato
 the C heap sampled around every module), training samples per
 second (forward + backward + AdamW on batches of `--batch` clouds, 8192 points each unless
 `--points`), and the ratios published/tiny; plus the vectorised ball query against a
-brute-force per-centroid loop on the same cloud, measured in the same run.
+brute-force per-centroid loop on the same cloud, and the smoke training step
+(experiment=flownet_smoke: 1024 points, batch 8) with 1 against 2 intra-op threads (wall and
+process CPU seconds), measured in the same run.
 
     python benchmarks/bench_flownet.py [--points 8192] [--batch 4] [--threads N]
 """
@@ -59,7 +61,8 @@ def inference_ms(size: str, n: int, repeats: int) -> float:
         return 1e3 * timed(lambda: net(points, normals, mask), repeats)
 
 
-def train_samples_per_s(size: str, n: int, batch: int, steps: int) -> float:
+def training_step(size: str, n: int, batch: int):
+    """One forward + backward + AdamW step on a fixed batch (a closure)."""
     net = build_flownet(net_config(size)).train()
     opt = torch.optim.AdamW(net.parameters(), lr=1e-3)
     points, normals, mask, flow = cloud(batch, n)
@@ -70,7 +73,27 @@ def train_samples_per_s(size: str, n: int, batch: int, steps: int) -> float:
         loss.backward()
         opt.step()
 
-    return batch / timed(step, steps)
+    return step
+
+
+def train_samples_per_s(size: str, n: int, batch: int, steps: int) -> float:
+    return batch / timed(training_step(size, n, batch), steps)
+
+
+def smoke_step_seconds(threads: int, repeats: int) -> tuple[float, float]:
+    """(wall, process CPU) seconds of one smoke training step with `threads` threads."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    step = training_step("tiny", 1024, 8)
+    step()
+    walls, cpus = [], []
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        step()
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    torch.set_num_threads(before)
+    return statistics.median(walls), statistics.median(cpus)
 
 
 class _MallInfo2(ctypes.Structure):
@@ -159,6 +182,11 @@ def main() -> None:
     assert torch.equal(ball_query(xyz, sub, 0.1, 32), ball_query_loop(xyz, sub, 0.1, 32))
     print(f"  ball query ({n // 4} centroids, r 0.1, 32 nbrs): vectorised {1e3 * fast:.1f} ms, "
           f"per-centroid loop {1e3 * slow:.0f} ms (extrapolated from 256): x{slow / fast:.0f}")
+
+    (w1, c1), (w2, c2) = (smoke_step_seconds(t, args.repeats) for t in (1, 2))
+    print(f"  smoke training step (1024 points, batch 8): 1 thread {w1:.3f} s wall "
+          f"({c1:.3f} s CPU), 2 threads {w2:.3f} s wall ({c2:.3f} s CPU): "
+          f"2 threads x{w1 / w2:.2f} the speed of 1, x{c2 / c1:.2f} the CPU")
 
 
 if __name__ == "__main__":

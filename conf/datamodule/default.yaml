@@ -6,6 +6,8 @@ num_points: 8192
 batch_size: 32
 num_workers: 4
 min_part_points: 50        # parts with fewer stored points in a view are not samples
+cache_views: false         # keep decoded views in memory (small datasets, num_workers 0)
+torch_threads: null        # torch intra-op threads of the training process; null: torch's default
 seed: ${seed}
 augment:                   # training only; points, normals, flow and joint rotate together
   rotate_deg: 30.0         # uniform rotation in +-rotate_deg about the camera's vertical (y) axis

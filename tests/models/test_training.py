@@ -6,13 +6,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from omegaconf import OmegaConf
 from tests.models.conftest import train_overrides
 
 from vitacman.config import compose
-from vitacman.data.datamodule import FlowDataModule
+from vitacman.data.datamodule import FlowDataModule, FlowPartDataset
 from vitacman.models.lightning import FlowModule, load_flow_model
 from vitacman.models.losses import vitacman_flow_loss
 from vitacman.models.train import run_training
@@ -162,3 +163,27 @@ def test_ddp_on_two_cpu_processes(synthetic_dataset, tmp_path):
     assert done.stdout.count("best checkpoint") == 1  # rank 0 reports
     (weights,) = (tmp_path / "train" / "runs").glob("*/checkpoints/model.pt")
     assert torch.load(weights, weights_only=True)["name"] == "flownet"
+
+
+def test_cached_views_give_the_same_samples_and_are_read_once(synthetic_dataset):
+    manifest = synthetic_dataset / "manifest.json"
+    plain = FlowPartDataset(manifest, "train", 256, seed=3, augment={"rotate_deg": 20.0})
+    cached = FlowPartDataset(manifest, "train", 256, seed=3, augment={"rotate_deg": 20.0},
+                             cache_views=True)
+    for epoch in (0, 1):
+        plain.set_epoch(epoch)
+        cached.set_epoch(epoch)
+        for i in range(len(plain)):
+            a, b = plain[i], cached[i]
+            for key in ("points", "normals", "mask", "flow", "joint_axis", "joint_origin"):
+                np.testing.assert_array_equal(a[key], b[key])
+    assert len(cached.cache) == len({int(v) for v, _ in cached.index}) < len(cached)
+
+
+def test_the_datamodule_sets_torch_threads(synthetic_dataset):
+    before = torch.get_num_threads()
+    try:
+        FlowDataModule(synthetic_dataset, num_points=64, torch_threads=2).setup()
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

@@ -13,9 +13,16 @@ drawn from `numpy.random.default_rng([seed, index, epoch])` (epoch fixed at 0 ou
 training), so a run is reproducible whatever the number of workers. Training augmentations
 (`augment`): a random rotation about the camera's vertical (y) axis, applied to points,
 normals, flow and the joint axis/origin together, and Gaussian jitter of the points.
+`cache_views`: keep each decoded view in memory after its first read (per process; for small
+datasets read by the main process, where decompressing the shards every epoch costs more than
+a training step).
 
 `FlowDataModule` serves the manifest's train and val splits (the split config divides the
 training categories' objects 8:2; the test categories stay held out) and stacks the clouds.
+It also sets the process's CPU layout for training: `num_workers` loader processes and, when
+`torch_threads` is given, torch's intra-op threads (`torch.set_num_threads`, in `setup`): on 2
+shared cores one thread trains the 1024-point smoke net several times faster than two, whose
+per-op synchronisation dominates such small tensors.
 """
 
 from __future__ import annotations
@@ -54,8 +61,10 @@ def rotation_y(angle: float) -> np.ndarray:
 
 class FlowPartDataset(Dataset):
     def __init__(self, manifest: str | os.PathLike, split: str, num_points: int,
-                 min_part_points: int = 50, seed: int = 0, augment: Mapping | None = None):
+                 min_part_points: int = 50, seed: int = 0, augment: Mapping | None = None,
+                 cache_views: bool = False):
         self.views = ViewDataset(manifest, fields=FIELDS, split=split)
+        self.cache: dict[int, dict] | None = {} if cache_views else None
         self.split, self.num_points, self.seed = split, int(num_points), int(seed)
         self.augment = {**DEFAULT_AUGMENT, **(augment or {})}
         self.epoch = 0
@@ -72,9 +81,17 @@ class FlowPartDataset(Dataset):
     def __len__(self) -> int:
         return len(self.index)
 
+    def view(self, v: int) -> dict:
+        """The stored fields of view v (from the cache when `cache_views`)."""
+        if self.cache is None:
+            return self.views[v]
+        if v not in self.cache:
+            self.cache[v] = self.views[v]
+        return self.cache[v]
+
     def __getitem__(self, i: int) -> dict:
         v, k = (int(x) for x in self.index[i])
-        view = self.views[v]
+        view = self.view(v)
         rng = np.random.default_rng([self.seed, i, self.epoch])
         n = len(view["points"])
         take = (rng.permutation(n)[: self.num_points] if n >= self.num_points
@@ -112,7 +129,8 @@ class FlowDataModule(pl.LightningDataModule):
     def __init__(self, dataset: str | os.PathLike, num_points: int = 8192, batch_size: int = 32,
                  num_workers: int = 0, min_part_points: int = 50, seed: int = 0,
                  augment: Mapping | None = None, train_split: str = "train",
-                 val_split: str = "val"):
+                 val_split: str = "val", cache_views: bool = False,
+                 torch_threads: int | None = None):
         super().__init__()
         self.manifest_path = find_manifest(dataset)
         manifest = read_manifest(self.manifest_path)  # ValueError on a wrong format version
@@ -124,20 +142,25 @@ class FlowDataModule(pl.LightningDataModule):
                 raise ValueError(f"dataset {self.manifest_path.parent} has no {split!r} samples "
                                  f"(counts by split: {counts})")
         self.num_points, self.batch_size, self.num_workers = num_points, batch_size, num_workers
-        self.min_part_points, self.seed = min_part_points, seed
+        self.min_part_points, self.seed, self.cache_views = min_part_points, seed, cache_views
+        self.torch_threads = torch_threads
         self.augment = dict(augment or {})
         self.splits = (train_split, val_split)
         self.train_set: FlowPartDataset | None = None
         self.val_set: FlowPartDataset | None = None
 
     def setup(self, stage: str | None = None) -> None:
+        if self.torch_threads:
+            torch.set_num_threads(int(self.torch_threads))
         if self.train_set is not None:
             return
         train, val = self.splits
         self.train_set = FlowPartDataset(self.manifest_path, train, self.num_points,
-                                         self.min_part_points, self.seed, self.augment)
+                                         self.min_part_points, self.seed, self.augment,
+                                         self.cache_views)
         self.val_set = FlowPartDataset(self.manifest_path, val, self.num_points,
-                                       self.min_part_points, self.seed + 1)
+                                       self.min_part_points, self.seed + 1,
+                                       cache_views=self.cache_views)
         for name, ds in ((train, self.train_set), (val, self.val_set)):
             if len(ds) == 0:
                 raise ValueError(f"{self.manifest_path.parent}: no {name!r} view has a movable "
