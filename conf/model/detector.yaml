@@ -41,6 +41,8 @@ loss:                           # SetCriterion: focal class + L1 + GIoU, per dec
   focal_alpha: 0.25
   focal_gamma: 2.0
   aux: true                     # auxiliary losses on every decoder layer
+  one_to_many_repeats: 1        # > 1: one-to-many auxiliary matching (targets repeated k times)
+  one_to_many_weight: 1.0
   matcher: {cost_class: 2.0, cost_bbox: 5.0, cost_giou: 2.0}
 optim:
   lr: 1.0e-4

@@ -35,3 +35,18 @@ def test_cost_entry_follows_its_formula():
     expected = 2 * focal + 5 * 0.05 - 2 * giou
     got = matcher.cost_matrix(logits, pred, torch.tensor([1]), target)
     np.testing.assert_allclose(got.item(), expected, rtol=1e-5)
+
+
+def test_one_to_many_matching_gives_each_target_k_queries(rng):
+    matcher = HungarianMatcher()
+    logits = torch.from_numpy(rng.normal(0, 2, (1, 6, 2))).float()
+    boxes = torch.from_numpy(rng.uniform(0.2, 0.6, (1, 6, 4))).float()
+    labels, target_boxes = torch.tensor([0, 1]), torch.rand(2, 4) * 0.3 + 0.3
+    repeated = {"labels": labels.repeat(3), "boxes": target_boxes.repeat(3, 1)}
+    (rows, cols), = matcher(logits, boxes, [repeated])
+    assert len(set(rows.tolist())) == 6                      # six distinct queries ...
+    assert sorted((cols % 2).tolist()) == [0, 0, 0, 1, 1, 1]  # ... three per object
+    cost = matcher.cost_matrix(logits[0], boxes[0], repeated["labels"], repeated["boxes"]).numpy()
+    best = min(sum(cost[q, t] for t, q in enumerate(perm))
+               for perm in itertools.permutations(range(6), 6))
+    np.testing.assert_allclose(cost[rows, cols].sum(), best, rtol=1e-6)

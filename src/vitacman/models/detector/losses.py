@@ -4,6 +4,11 @@ box losses on the matched pairs, for the last decoder layer and (auxiliary) ever
 Normalisation as in DETR: every term is summed over the batch and divided by the number of
 target boxes (at least 1); the focal term over all queries and classes. Boxes are normalised
 cxcywh; labels are class indices (COCO category id - 1).
+
+One-to-many auxiliary matching (`one_to_many_repeats` k > 1, a convergence aid after H-DETR):
+each layer's terms are added again, weighted by `one_to_many_weight`, with every target
+listed k times, so up to k queries learn each object per step (inference keeps the last
+layer and removes duplicates by NMS).
 """
 
 from __future__ import annotations
@@ -30,8 +35,10 @@ def sigmoid_focal_loss(logits: torch.Tensor, targets: torch.Tensor, alpha: float
 class SetCriterion:
     def __init__(self, weight_class: float = 2.0, weight_bbox: float = 5.0,
                  weight_giou: float = 2.0, focal_alpha: float = 0.25, focal_gamma: float = 2.0,
-                 aux: bool = True, matcher: dict | None = None):
+                 aux: bool = True, matcher: dict | None = None, one_to_many_repeats: int = 1,
+                 one_to_many_weight: float = 1.0):
         self.weights = {"class": weight_class, "bbox": weight_bbox, "giou": weight_giou}
+        self.repeats, self.repeat_weight = int(one_to_many_repeats), float(one_to_many_weight)
         self.alpha, self.gamma, self.aux = focal_alpha, focal_gamma, aux
         self.matcher = HungarianMatcher(focal_alpha=focal_alpha, focal_gamma=focal_gamma,
                                         **(matcher or {}))
@@ -60,8 +67,14 @@ class SetCriterion:
         layers = range(len(logits)) if self.aux else [len(logits) - 1]
         total = logits.new_zeros(())
         last = {}
+        repeated = [{"labels": t["labels"].repeat(self.repeats),
+                     "boxes": t["boxes"].repeat(self.repeats, 1)} for t in targets]
         for i in layers:
             terms = self.layer_terms(logits[i], boxes[i], targets, num_boxes)
             total = total + sum(self.weights[k] * v for k, v in terms.items())
             last = terms
+            if self.repeats > 1:
+                many = self.layer_terms(logits[i], boxes[i], repeated, num_boxes * self.repeats)
+                total = total + self.repeat_weight * sum(self.weights[k] * v
+                                                         for k, v in many.items())
         return {"loss": total, **last}
