@@ -37,3 +37,43 @@ def renderer():
     except sim.RenderingUnavailable as err:
         pytest.skip(str(err))
     return sim
+
+
+# The demo at the smallest size that still exercises every stage: four categories (two train,
+# two held out) of three objects, one 160x120 view each, one epoch per model, one rollout part.
+TINY_DEMO = {
+    "demo.assets.per_category": 3,
+    "demo.assets.overrides": ["assets.categories=[microwave,storage_furniture,door,table]"],
+    "demo.dataset.overrides": ["dataset=smoke", "dataset.views_per_object=1",
+                               "dataset.max_objects_per_split_category=null",
+                               "dataset.n_shards=1", "dataset.max_points=2048",
+                               "render.width=160", "render.height=120"],
+    "demo.train.num_points": 256,
+    "demo.train.overrides": ["trainer.max_epochs=1"],
+    "demo.direction.overrides": ["eval.progress=false"],
+    "demo.rollout.overrides": ["eval.max_parts=1", "eval.controllers=[tacman,open_loop]",
+                               "eval.oracle_rotated_deg=[30]", "eval.control.max_steps=250",
+                               "eval.control.controllers.tacman.step=5.0e-4",
+                               "eval.gif.every=25", "eval.progress=false"],
+}
+
+
+def tiny_demo_config(root):
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+
+    cfg = compose("demo", [f"demo.root={root}"])
+    for key, value in TINY_DEMO.items():
+        OmegaConf.update(cfg, key, value, merge=False)
+    return cfg
+
+
+@pytest.fixture(scope="session")
+def tiny_demo(renderer, tmp_path_factory):
+    """A finished tiny demo run (its stage folders hold a dataset, three trained checkpoints,
+    the direction table and rollouts) shared by the demo and experiment tests."""
+    from vitacman.demo import run_demo
+
+    cfg = tiny_demo_config(tmp_path_factory.mktemp("demo"))
+    return cfg, run_demo(cfg, log=lambda line: None)

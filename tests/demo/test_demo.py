@@ -1,0 +1,43 @@
+"""The demo end to end at a tiny size: every stage runs for real, the report has every section
+and file, and a second run reuses every stage."""
+
+import re
+
+import pytest
+
+from vitacman.demo import run_demo
+
+pytestmark = pytest.mark.slow
+
+SECTIONS = ("## Stages", "## Dataset", "## Training", "## Direction estimation",
+            "## Tactile rollouts", "## Configuration")
+
+
+def test_every_stage_runs_and_the_report_has_every_section(tiny_demo):
+    cfg, result = tiny_demo
+    assert [r.name for r in result.records] == [
+        "assets", "dataset", "train_flownet", "train_flownet_no_normal", "train_flowbot3d",
+        "direction", "rollout"]
+    assert not any(r.reused for r in result.records)
+    assert all(r.seconds > 0 and (r.folder / "stage.json").is_file() for r in result.records)
+    report = result.report_md.read_text()
+    for section in SECTIONS:
+        assert section in report, section
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
+    for expected in ("training_curves.png", "direction/violin.png",
+                     "rollout/success_vs_error.png", "rollout/rollout.gif"):
+        assert expected in images, (expected, images)
+    assert all((result.root / image).is_file() for image in images)
+    for record in result.records:  # each stage's exact command is in the report
+        assert record.command in report
+    page = result.report_html.read_text()
+    assert page.count("base64,") == len(images) and 'base64,"' not in page
+    assert "| flownet | 1 |" in report  # one epoch, read back from the CSV logger
+
+
+def test_a_second_run_reuses_every_stage(tiny_demo):
+    cfg, first = tiny_demo
+    again = run_demo(cfg, log=lambda line: None)
+    assert all(r.reused for r in again.records)
+    assert [r.key for r in again.records] == [r.key for r in first.records]
+    assert again.report_md.read_text() != ""

@@ -1,0 +1,89 @@
+"""Every experiment of conf/experiment/ composes and runs, shrunk, on the tiny demo's dataset,
+assets and checkpoints (the way lightning-hydra-template tests its experiments): no
+experiment config rots. Shrinking changes sizes and devices, never what is computed."""
+
+import importlib
+import json
+
+import pytest
+
+from vitacman.config import CONF_DIR, compose
+from vitacman.models.train import run_training
+
+pytestmark = pytest.mark.slow
+
+TRAIN = ["trainer=cpu", "trainer.precision=32-true", "trainer.max_epochs=1",
+         "+trainer.limit_train_batches=2", "+trainer.limit_val_batches=1",
+         "+trainer.enable_progress_bar=false", "+trainer.enable_model_summary=false",
+         "logger=none", "datamodule.batch_size=2", "datamodule.num_workers=0"]
+FLOW = ["datamodule.num_points=256", "model.metrics.angle_samples=2"]
+DETECTOR = ["model.net.image_size=[64,48]", "model.net.head.num_queries=10"]
+ROLLOUT = ["eval.max_parts=1", "eval.controllers=[tacman]", "eval.oracle_rotated_deg=[]",
+           "eval.control.max_steps=20", "eval.gif.enabled=false", "eval.progress=false",
+           "eval.render.width=320", "eval.render.height=240"]
+
+# experiment -> (entry point's primary config, shrinking overrides)
+EXPERIMENTS = {
+    "flownet_smoke": ("train", FLOW),
+    "flownet_paper": ("train", FLOW),
+    "detector_smoke": ("train", DETECTOR),
+    "detector_paper": ("train", DETECTOR),
+    "table_direction": ("eval", ["eval.progress=false"]),
+    "table_direction_paper": ("eval", ["eval.progress=false"]),
+    "realtime_direction": ("eval", ["eval.progress=false"]),
+    "table_detector_paper": ("eval", ["eval.device=cpu", "eval.batch_size=2",
+                                      "eval.progress=false", "eval.grid_images=2"]),
+    "rollouts": ("eval", ROLLOUT),
+    "rollouts_paper": ("eval", ROLLOUT),
+}
+
+
+def test_every_experiment_has_a_smoke_run():
+    found = {p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")}
+    assert found == set(EXPERIMENTS), "add the new experiment to EXPERIMENTS"
+
+
+def _data_overrides(name: str, primary: str, demo, run_dir) -> list[str]:
+    """Point an experiment at the tiny demo's outputs."""
+    root = demo.root
+    dataset = root / "dataset"
+    if primary == "train":
+        return [f"datamodule.dataset={dataset}", f"paths.run_dir={run_dir}"]
+    methods = [f"eval.methods.{method}.{key}"
+               for method, model in (("vitacman", "flownet"), ("no_normal", "flownet_no_normal"),
+                                     ("flowbot3d", "flowbot3d"))
+               for key in (f"checkpoint={root / f'train_{model}' / 'checkpoints' / 'best.ckpt'}",
+                           "num_points=256")]
+    if name.startswith("rollouts"):
+        return [f"eval.assets_index={root / 'assets' / 'index.json'}", *methods]
+    if name == "table_detector_paper":
+        return [f"eval.dataset={dataset}"]
+    return [f"eval.dataset={dataset / 'manifest.json'}", *methods]
+
+
+@pytest.fixture(scope="module")
+def detector_checkpoint(tiny_demo, tmp_path_factory):
+    """The detector of experiment=detector_smoke, shrunk, trained on the tiny demo dataset."""
+    _, demo = tiny_demo
+    run_dir = tmp_path_factory.mktemp("detector_smoke")
+    cfg = compose("train", ["experiment=detector_smoke", *TRAIN, *DETECTOR,
+                            *_data_overrides("detector_smoke", "train", demo, run_dir)])
+    return run_training(cfg)
+
+
+@pytest.mark.parametrize("name", sorted(EXPERIMENTS))
+def test_experiment_runs_shrunk(name, tiny_demo, detector_checkpoint, tmp_path):
+    _, demo = tiny_demo
+    primary, shrink = EXPERIMENTS[name]
+    overrides = [f"experiment={name}", *(TRAIN if primary == "train" else []), *shrink,
+                 *_data_overrides(name, primary, demo, tmp_path)]
+    if name == "table_detector_paper":
+        overrides.append(f"eval.checkpoint={detector_checkpoint.best}")
+    cfg = compose(primary, overrides)
+    if primary == "train":
+        result = detector_checkpoint if name == "detector_smoke" else run_training(cfg)
+        assert result.best.is_file() and result.weights.is_file()
+        return
+    summary = importlib.import_module(f"vitacman.eval.{cfg.eval.name}").run_eval(cfg, tmp_path)
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results and summary and (tmp_path / "table.md").is_file()
