@@ -1,6 +1,8 @@
 # @package _global_
-# Minutes on 2 CPU cores: 1024-point clouds, a narrow network, a few epochs; the default for
-# tests and the demo.
+# Minutes on 2 CPU cores: 1024-point clouds, a narrow network, a fixed 3-minute training budget
+# (trainer.max_time; max_epochs is only an upper bound), decoded views cached in memory and one
+# torch thread (on 2 shared cores two threads ran the step 3-4x slower); the default for tests
+# and the demo.
 #   vitacman-train experiment=flownet_smoke datamodule.dataset=<a vitacman-build root>
 model:
   net:
@@ -18,6 +20,9 @@ datamodule:
   num_points: 1024
   batch_size: 8
   num_workers: 0
+  cache_views: true
+  torch_threads: 1
 trainer:
-  max_epochs: 10
+  max_epochs: 40
+  max_time: "00:00:03:00"    # DD:HH:MM:SS; whichever of the two limits comes first
   log_every_n_steps: 1
