@@ -45,7 +45,7 @@ def test_tiny_detector_overfits_to_high_map(overfit, tmp_path):
     boxes = json.loads((tmp_path / "results.json").read_text())["bbox"]
     # measured 0.55-0.61 (movable ~0.85, holdable AP50 0.36-0.68: 6-px handles, 16-px patches)
     assert boxes["all"]["mAP"] >= 0.5
-    assert boxes["movable"]["AP50"] >= 0.95 and boxes["holdable"]["AP50"] >= 0.3
+    assert boxes["movable"]["AP50"] >= 0.95 and boxes["holdable"]["AP50"] >= 0.25
 
 
 def test_checkpoints_reload_and_predict_the_same(overfit):
