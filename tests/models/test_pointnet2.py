@@ -152,3 +152,17 @@ def test_distances_stay_float32_under_autocast():
         d = square_distance(a, a)
     assert d.dtype == torch.float32
     np.testing.assert_allclose(d, torch.cdist(a, a) ** 2, atol=1e-5)
+
+
+def test_grouping_keeps_centimetres_under_bf16_autocast():
+    """The first layer acts on absolute coordinates (W p - W c): it runs in float32 also under
+    autocast (in bf16 a cloud 3 m from the origin loses 1-2% of its 5 cm neighbourhoods'
+    signal); with that one layer, batch norm and ReLU the result is float32's."""
+    torch.manual_seed(0)
+    sa = SetAbstractionMSG(4, [0.05], [16], 4, [[16]]).train()
+    xyz = torch.rand(2, 512, 3) * 0.3 + torch.tensor([3.0, -3.0, 3.0])
+    feats = torch.randn(2, 512, 4)
+    reference = sa(xyz, feats)[1]
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        low = sa(xyz, feats)[1]
+    assert (low.float() - reference).abs().max() < 1e-3 * reference.abs().max()

@@ -161,13 +161,16 @@ class SetAbstractionMSG(nn.Module):
         npoint = max(1, xyz.shape[1] // self.npoint_ratio)
         centroids = gather_points(xyz, farthest_point_sample(xyz, npoint))
         sqdist = square_distance(centroids, xyz)
-        point_in = xyz if feats is None else torch.cat([xyz, feats.to(xyz.dtype)], dim=-1)
+        dtype = torch.promote_types(xyz.dtype, torch.float32)
+        point_in = (xyz if feats is None else torch.cat([xyz, feats], dim=-1)).to(dtype)
         out = []
         for radius, nsample, mlp in zip(self.radii, self.nsamples, self.mlps, strict=True):
             idx = ball_query(xyz, centroids, radius, nsample, sqdist)
-            first = mlp[0].matrix  # (C1, 3 + C): its xyz columns act on p - centroid
-            h = (gather_points(F.linear(point_in, first), idx)
-                 - F.linear(centroids, first[:, :3])[:, :, None, :])  # (B, S, K, C1)
+            # float32 also under autocast: W p - W c must keep the centimetres of p - c
+            with torch.autocast(xyz.device.type, enabled=False):
+                first = mlp[0].matrix.to(point_in.dtype)  # (C1, 3 + C); xyz columns: p - c
+                h = (gather_points(F.linear(point_in, first), idx)
+                     - F.linear(centroids, first[:, :3])[:, :, None, :])  # (B, S, K, C1)
             out.append(mlp[1:](h).amax(2))
         return centroids, torch.cat(out, dim=-1)
 
