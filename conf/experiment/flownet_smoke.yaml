@@ -1,8 +1,9 @@
 # @package _global_
 # Minutes on 2 CPU cores: 1024-point clouds, a narrow network, a fixed 3-minute training budget
 # (trainer.max_time; max_epochs is only an upper bound), decoded views cached in memory and one
-# torch thread (on 2 shared cores two threads ran the step 3-4x slower); the default for tests
-# and the demo.
+# torch thread (measured on 2 cores: two threads step 1.3x faster when the machine is quiet but
+# 4-16x slower when other processes load it; one thread reaches max_epochs in 3 min on a quiet
+# machine); the default for tests and the demo.
 #   vitacman-train experiment=flownet_smoke datamodule.dataset=<a vitacman-build root>
 model:
   net:

@@ -21,8 +21,9 @@ a training step).
 training categories' objects 8:2; the test categories stay held out) and stacks the clouds.
 It also sets the process's CPU layout for training: `num_workers` loader processes and, when
 `torch_threads` is given, torch's intra-op threads (`torch.set_num_threads`, in `setup`): on 2
-shared cores one thread trains the 1024-point smoke net several times faster than two, whose
-per-op synchronisation dominates such small tensors.
+cores loaded by other processes one thread trains the 1024-point smoke net 4-16x faster than
+two, whose per-op synchronisation then dominates such small tensors (on 2 quiet cores two
+threads are 1.3x faster).
 """
 
 from __future__ import annotations
