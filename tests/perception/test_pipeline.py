@@ -306,3 +306,29 @@ def test_a_flow_net_checkpoint_feeds_the_estimator(capture, frame, tmp_path):
     wrong = compose("infer", ["method@direction=flowbot3d", f"direction.checkpoint={ckpt}"])
     with pytest.raises(ValueError, match="flowbot3d"):
         make_direction_stage(wrong.direction)
+
+
+def test_a_learned_detector_checkpoint_runs_through_the_pipeline(capture, frame, tmp_path):
+    """The `detector=learned` path: a vitacman-train detector checkpoint (an untrained tiny one:
+    this checks the wiring, not accuracy) gives boxes in the capture's pixels, and the pipeline
+    runs on them with the region masks."""
+    from models.detector.conftest import TINY_NET  # tests/ is on sys.path
+    from vitacman.models.detector.lightning import DetectorModule
+    from vitacman.models.lightning import export_weights
+    from vitacman.perception import RegionMasker, run_pipeline
+    from vitacman.perception.pipeline import make_detector, make_direction_stage
+
+    net = {**TINY_NET, "postprocess": {"score_threshold": 0.0, "nms_iou": 0.7, "top_k": 20,
+                                       "max_detections": 10}}
+    module = DetectorModule(model={"name": "detector", "kind": "detector", "net": net})
+    checkpoint = export_weights(module, tmp_path / "model.pt")
+    detector = make_detector({"name": "learned", "checkpoint": str(checkpoint)})
+    detections = detector.predict(frame.rgb)
+    height, width = frame.rgb.shape[:2]
+    assert detections.image_size == (height, width) and 0 < len(detections) <= 10
+    assert (detections.boxes_xyxy[:, [0, 2]] <= width).all()
+    assert (detections.boxes_xyxy[:, [1, 3]] <= height).all()
+    stage = make_direction_stage({"name": "normal_only", "flow_source": None, "estimator": {
+        "_target_": "vitacman.direction.NormalOnlyEstimator"}})
+    result = run_pipeline(frame, detector, RegionMasker(), stage)
+    assert len(result.detections) == len(detections)

@@ -384,12 +384,8 @@ def make_detector(cfg: Mapping, ground_truth=None):
     path = Path(cfg["checkpoint"])
     if not path.is_file():
         raise FileNotFoundError(f"detector checkpoint {path} does not exist")
-    try:
-        from vitacman.models.detector import load_detector
-    except ImportError as err:
-        raise ValueError(f"detector.checkpoint={path} given, but the detector model "
-                         f"(vitacman.models.detector.load_detector) is not available: "
-                         f"{err}") from None
+    from vitacman.models.detector import load_detector
+
     return load_detector(path, device=cfg.get("device", "cpu"))
 
 
