@@ -26,7 +26,7 @@ demo:
     models: [flownet, flownet_no_normal, flowbot3d]
     experiment: flownet_smoke
     num_points: 1024           # the training density; the direction methods use it too
-    overrides: [trainer.max_epochs=15]
+    overrides: []              # experiment=flownet_smoke stops at trainer.max_time (3 min)
   direction:                   # vitacman-eval eval=direction
     overrides: []
   rollout:                     # vitacman-eval eval=rollout: every method's direction, Tac-Man and
