@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import statistics
+import time
 from pathlib import Path
 
 from omegaconf import OmegaConf
@@ -21,3 +23,14 @@ def build_config(index: Path, root: Path, *overrides: str) -> tuple[dict, dict]:
                             *overrides])
     return (OmegaConf.to_container(cfg.dataset, resolve=True),
             OmegaConf.to_container(cfg.render, resolve=True))
+
+
+def timed(fn, repeats: int) -> float:
+    """Median seconds of `repeats` calls of fn, after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)

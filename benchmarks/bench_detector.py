@@ -13,13 +13,12 @@ ratios paper/smoke measured in the same run.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from _common import timed
 from vitacman.config import compose
 from vitacman.models.detector.losses import SetCriterion
 from vitacman.models.detector.net import build_detector
@@ -32,15 +31,6 @@ def model_config(size: str) -> dict:
     cfg = compose("train", SIZES[size] + ["datamodule=coco"])
     return OmegaConf.to_container(cfg.model, resolve=True)
 
-
-def timed(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def measure(size: str, batch: int, repeats: int) -> dict:

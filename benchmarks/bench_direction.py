@@ -8,10 +8,9 @@ the 20 ms target (one estimate inside a 50 Hz control tick).
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
+from _common import timed
 from vitacman.direction import VitacmanEstimator, local_transform_samples
 from vitacman.geometry import apply_transform, direction_at_point, fit_vmf, joint_transform
 
@@ -66,13 +65,7 @@ def loop_reference(points: np.ndarray, flow: np.ndarray, grasp: np.ndarray, k: i
 
 
 def median_ms(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * float(np.median(times))
+    return 1e3 * timed(fn, repeats)
 
 
 def main() -> None:

@@ -22,6 +22,7 @@ import time
 
 import torch
 
+from _common import timed
 from vitacman.config import compose
 from vitacman.models.flownet import build_flownet
 from vitacman.models.losses import vitacman_flow_loss
@@ -43,15 +44,6 @@ def cloud(batch: int, n: int, seed: int = 0):
     flow = 0.01 * torch.randn(batch, n, 3, generator=g) * mask[..., None]
     return points, normals, mask, flow
 
-
-def timed(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def inference_ms(size: str, n: int, repeats: int) -> float:

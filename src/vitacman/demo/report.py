@@ -10,7 +10,6 @@ from __future__ import annotations
 import base64
 import csv
 import html
-import io
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -43,10 +42,7 @@ def last_value(rows: Sequence[Mapping[str, float]], key: str) -> float | None:
 
 def curves_png(metrics: Mapping[str, list[dict[str, float]]], path: Path) -> Path | None:
     """Validation loss and direction angle per epoch of every trained model."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from vitacman.eval.plots import plt, save_png  # the Agg backend, set there
 
     if not any(metrics.values()):
         return None
@@ -60,11 +56,7 @@ def curves_png(metrics: Mapping[str, list[dict[str, float]]], path: Path) -> Pat
         ax.set_title(key)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    png = io.BytesIO()
-    fig.savefig(png, format="png", dpi=120)
-    plt.close(fig)
-    return write_bytes_atomic(path, png.getvalue())
+    return save_png(fig, path, dpi=120)
 
 
 def _dataset_section(record: StageRecord) -> list[str]:

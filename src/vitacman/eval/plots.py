@@ -1,4 +1,5 @@
-"""Violin plot of per-sample angle errors, as in the paper's direction figure."""
+"""Plots of the evaluations: violins of per-sample angle errors (the paper's direction figure),
+success rates with confidence bands; PNGs written atomically."""
 
 from __future__ import annotations
 
@@ -13,6 +14,15 @@ import numpy as np  # noqa: E402
 
 from vitacman.data._atomic import write_bytes_atomic  # noqa: E402
 from vitacman.eval.stats import stars  # noqa: E402
+
+
+def save_png(fig, path: Path, dpi: int = 150) -> Path:
+    """Lay out, write `fig` as a PNG to a temporary name then rename, and close it."""
+    fig.tight_layout()
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=dpi)
+    plt.close(fig)
+    return write_bytes_atomic(path, png.getvalue())
 
 
 def violin_plot(errors: dict[str, np.ndarray], reference: str | None, p_values: dict[str, float],
@@ -50,11 +60,7 @@ def violin_plot(errors: dict[str, np.ndarray], reference: str | None, p_values: 
     ax.set_ylabel("angle error (deg)")
     ax.set_ylim(bottom=0)
     ax.set_title(title)
-    fig.tight_layout()
-    png = io.BytesIO()
-    fig.savefig(png, format="png", dpi=150)
-    plt.close(fig)
-    return write_bytes_atomic(path, png.getvalue())
+    return save_png(fig, path)
 
 
 def success_rate_plot(curves: dict[str, dict[str, np.ndarray]], path: Path,
@@ -77,8 +83,4 @@ def success_rate_plot(curves: dict[str, dict[str, np.ndarray]], path: Path,
     if curves:
         ax.legend(fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    png = io.BytesIO()
-    fig.savefig(png, format="png", dpi=150)
-    plt.close(fig)
-    return write_bytes_atomic(path, png.getvalue())
+    return save_png(fig, path)
