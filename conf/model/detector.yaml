@@ -29,6 +29,8 @@ net:
     num_queries: 100
     dropout: 0.0
     box_refine: true            # iterative box refinement (the convergence aid); false: fixed anchors
+    query_selection: false      # two-stage: top-num_queries encoder proposals are the references
+    proposal_size: 0.1          # proposals' anchor: the patch cell centre, this wide and high
   postprocess:                  # Detector.predict: top-k (query, class), threshold, class-wise NMS
     score_threshold: 0.3
     nms_iou: 0.7
@@ -43,6 +45,7 @@ loss:                           # SetCriterion: focal class + L1 + GIoU, per dec
   aux: true                     # auxiliary losses on every decoder layer
   one_to_many_repeats: 1        # > 1: one-to-many auxiliary matching (targets repeated k times)
   one_to_many_weight: 1.0
+  weight_proposals: 1.0         # encoder proposals' Hungarian loss (with head.query_selection)
   matcher: {cost_class: 2.0, cost_bbox: 5.0, cost_giou: 2.0}
 optim:
   lr: 1.0e-4

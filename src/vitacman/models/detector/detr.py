@@ -7,6 +7,13 @@ DETR's iterative box refinement, the convergence aid chosen here) each layer's b
 next layer's reference (gradient-detached) and each layer has its own box head; without it all
 layers refine the same learned anchors. Outputs of all layers are returned for the auxiliary
 losses.
+
+With `query_selection` (two-stage Deformable DETR / DINO's mixed query selection, a second
+convergence aid) the references are image-dependent from the first step: every encoder token
+predicts class logits and a proposal box, sigmoid(delta + logit(anchor)), the anchor being its
+patch cell's centre with the fixed size `proposal_size` (normalised); the `num_queries` tokens
+of highest class score give the decoder's initial references (gradient-detached), while the
+content queries stay learned. The proposals are returned for their own Hungarian-matched loss.
 """
 
 from __future__ import annotations
@@ -27,6 +34,15 @@ def sine_embedding(coords: torch.Tensor, dim: int, temperature: float = 10000.0)
     freqs = temperature ** (2 * (torch.arange(dim // 2, device=coords.device) / dim))
     angles = coords[..., None] * (2 * math.pi) / freqs                    # (..., n, dim/2)
     return torch.cat([angles.sin(), angles.cos()], -1).flatten(-2)
+
+
+def cell_anchors(h: int, w: int, size: float, device) -> torch.Tensor:
+    """(h*w, 4) normalised cxcywh boxes of the patch cells (row-major, the tokens' order):
+    each centred on its cell, `size` wide and high."""
+    ys = (torch.arange(h, device=device) + 0.5) / h
+    xs = (torch.arange(w, device=device) + 0.5) / w
+    cy, cx = (g.flatten() for g in torch.meshgrid(ys, xs, indexing="ij"))
+    return torch.stack([cx, cy, torch.full_like(cx, size), torch.full_like(cx, size)], -1)
 
 
 def grid_position(h: int, w: int, dim: int, device) -> torch.Tensor:
@@ -80,21 +96,34 @@ class DecoderLayer(nn.Module):
 
 class DETRHead(nn.Module):
     """tokens (B, h, w, in_dim) -> {"logits": (L, B, Q, C), "boxes": (L, B, Q, 4) normalised
-    cxcywh}, L = decoder layers (the last is the prediction)."""
+    cxcywh, "references": (B, Q, 4) the first layer's reference boxes}, L = decoder layers (the
+    last is the prediction). With `query_selection` also the encoder proposals
+    "enc_logits" (B, h*w, C), "enc_boxes" (B, h*w, 4) and "enc_topk" (B, Q), the indices of the
+    tokens whose proposals became the references."""
 
     def __init__(self, in_dim: int, num_classes: int = 2, d_model: int = 256, nhead: int = 8,
                  enc_layers: int = 1, dec_layers: int = 6, ffn_dim: int = 1024,
                  num_queries: int = 100, dropout: float = 0.0, box_refine: bool = True,
+                 query_selection: bool = False, proposal_size: float = 0.1,
                  prior_prob: float = 0.01):
         super().__init__()
+        if not 0 < proposal_size < 1:
+            raise ValueError(f"head proposal_size {proposal_size} is not in (0, 1)")
         self.d_model, self.box_refine = d_model, box_refine
+        self.num_queries, self.query_selection = num_queries, query_selection
+        self.proposal_size = float(proposal_size)
         self.input_proj = nn.Sequential(nn.Linear(in_dim, d_model), nn.LayerNorm(d_model))
         self.encoder = nn.ModuleList(EncoderLayer(d_model, nhead, ffn_dim, dropout)
                                      for _ in range(enc_layers))
         self.decoder = nn.ModuleList(DecoderLayer(d_model, nhead, ffn_dim, dropout)
                                      for _ in range(dec_layers))
         self.query_content = nn.Embedding(num_queries, d_model)
-        self.anchors = nn.Embedding(num_queries, 4)          # reference boxes, logit space
+        if query_selection:
+            self.enc_output = nn.Sequential(nn.Linear(d_model, d_model), nn.LayerNorm(d_model))
+            self.enc_class_head = nn.Linear(d_model, num_classes)
+            self.enc_box_head = MLP([d_model, d_model, d_model, 4])
+        else:
+            self.anchors = nn.Embedding(num_queries, 4)      # reference boxes, logit space
         self.query_pos = MLP([2 * d_model, d_model, d_model])  # sine(ref box) -> query pos
         n_box_heads = dec_layers if box_refine else 1
         self.class_heads = nn.ModuleList(nn.Linear(d_model, num_classes)
@@ -105,12 +134,17 @@ class DETRHead(nn.Module):
 
     def _init_weights(self, prior_prob: float) -> None:
         with torch.no_grad():
-            centres = torch.rand(self.anchors.num_embeddings, 2) * 0.9 + 0.05
-            sizes = torch.full((self.anchors.num_embeddings, 2), 0.2)
-            self.anchors.weight.copy_(inverse_sigmoid(torch.cat([centres, sizes], 1)))
-            for head in self.class_heads:
+            class_heads, box_heads = list(self.class_heads), list(self.box_heads)
+            if self.query_selection:
+                class_heads.append(self.enc_class_head)
+                box_heads.append(self.enc_box_head)
+            else:
+                centres = torch.rand(self.num_queries, 2) * 0.9 + 0.05
+                sizes = torch.full((self.num_queries, 2), 0.2)
+                self.anchors.weight.copy_(inverse_sigmoid(torch.cat([centres, sizes], 1)))
+            for head in class_heads:
                 nn.init.constant_(head.bias, -math.log((1 - prior_prob) / prior_prob))
-            for head in self.box_heads:
+            for head in box_heads:
                 nn.init.zeros_(head.layers[-1].weight)
                 nn.init.zeros_(head.layers[-1].bias)
 
@@ -121,7 +155,13 @@ class DETRHead(nn.Module):
         for layer in self.encoder:
             memory = layer(memory, memory_pos)
         tgt = self.query_content.weight[None].expand(b, -1, -1)
-        ref = self.anchors.weight.sigmoid()[None].expand(b, -1, -1)
+        out = {}
+        if self.query_selection:
+            out = self.proposals(memory, h, w)
+            ref = out["enc_boxes"].gather(1, out["enc_topk"][..., None].expand(-1, -1, 4)).detach()
+        else:
+            ref = self.anchors.weight.sigmoid()[None].expand(b, -1, -1)
+        out["references"] = ref
         logits, boxes = [], []
         for i, layer in enumerate(self.decoder):
             query_pos = self.query_pos(sine_embedding(ref, self.d_model // 2).to(tgt.dtype))
@@ -132,4 +172,18 @@ class DETRHead(nn.Module):
             boxes.append(box)
             if self.box_refine:
                 ref = box.detach()
-        return {"logits": torch.stack(logits), "boxes": torch.stack(boxes)}
+        return {"logits": torch.stack(logits), "boxes": torch.stack(boxes), **out}
+
+    def proposals(self, memory: torch.Tensor, h: int, w: int) -> dict[str, torch.Tensor]:
+        """Encoder proposals of memory (B, h*w, d_model): "enc_logits" (B, h*w, C),
+        "enc_boxes" (B, h*w, 4) normalised cxcywh, "enc_topk" (B, Q) token indices of the
+        highest class scores (max over classes), best first."""
+        if h * w < self.num_queries:
+            raise ValueError(f"query selection needs at least num_queries={self.num_queries} "
+                             f"tokens, the image has {h}x{w}")
+        x = self.enc_output(memory)
+        anchors = cell_anchors(h, w, self.proposal_size, memory.device).to(memory.dtype)
+        enc_logits = self.enc_class_head(x)
+        enc_boxes = (self.enc_box_head(x) + inverse_sigmoid(anchors)).sigmoid()
+        topk = enc_logits.max(-1).values.topk(self.num_queries, dim=1).indices
+        return {"enc_logits": enc_logits, "enc_boxes": enc_boxes, "enc_topk": topk}

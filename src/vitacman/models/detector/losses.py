@@ -9,6 +9,10 @@ One-to-many auxiliary matching (`one_to_many_repeats` k > 1, a convergence aid a
 each layer's terms are added again, weighted by `one_to_many_weight`, with every target
 listed k times, so up to k queries learn each object per step (inference keeps the last
 layer and removes duplicates by NMS).
+
+Encoder proposals (the head's `query_selection`: outputs "enc_logits", "enc_boxes") get their
+own Hungarian-matched terms, added with weight `weight_proposals` and reported as `proposal`
+(their weighted class + bbox + giou sum).
 """
 
 from __future__ import annotations
@@ -36,10 +40,11 @@ class SetCriterion:
     def __init__(self, weight_class: float = 2.0, weight_bbox: float = 5.0,
                  weight_giou: float = 2.0, focal_alpha: float = 0.25, focal_gamma: float = 2.0,
                  aux: bool = True, matcher: dict | None = None, one_to_many_repeats: int = 1,
-                 one_to_many_weight: float = 1.0):
+                 one_to_many_weight: float = 1.0, weight_proposals: float = 1.0):
         self.weights = {"class": weight_class, "bbox": weight_bbox, "giou": weight_giou}
         self.repeats, self.repeat_weight = int(one_to_many_repeats), float(one_to_many_weight)
         self.alpha, self.gamma, self.aux = focal_alpha, focal_gamma, aux
+        self.weight_proposals = float(weight_proposals)
         self.matcher = HungarianMatcher(focal_alpha=focal_alpha, focal_gamma=focal_gamma,
                                         **(matcher or {}))
 
@@ -61,7 +66,8 @@ class SetCriterion:
 
     def __call__(self, outputs: dict[str, torch.Tensor],
                  targets: list[dict]) -> dict[str, torch.Tensor]:
-        """`loss` (weighted sum over layers) and the last layer's unweighted terms."""
+        """`loss` (weighted sum over layers and proposals), the last layer's unweighted terms
+        and, with encoder proposals in `outputs`, their weighted sum `proposal`."""
         logits, boxes = outputs["logits"].float(), outputs["boxes"].float()
         num_boxes = max(float(sum(len(t["labels"]) for t in targets)), 1.0)
         layers = range(len(logits)) if self.aux else [len(logits) - 1]
@@ -77,4 +83,9 @@ class SetCriterion:
                 many = self.layer_terms(logits[i], boxes[i], repeated, num_boxes * self.repeats)
                 total = total + self.repeat_weight * sum(self.weights[k] * v
                                                          for k, v in many.items())
-        return {"loss": total, **last}
+        if "enc_logits" not in outputs:
+            return {"loss": total, **last}
+        enc = self.layer_terms(outputs["enc_logits"].float(), outputs["enc_boxes"].float(),
+                               targets, num_boxes)
+        proposal = sum(self.weights[k] * v for k, v in enc.items())
+        return {"loss": total + self.weight_proposals * proposal, **last, "proposal": proposal}
