@@ -87,3 +87,10 @@ def test_experiment_runs_shrunk(name, tiny_demo, detector_checkpoint, tmp_path):
     summary = importlib.import_module(f"vitacman.eval.{cfg.eval.name}").run_eval(cfg, tmp_path)
     results = json.loads((tmp_path / "results.json").read_text())
     assert results and summary and (tmp_path / "table.md").is_file()
+
+
+def test_a_model_with_the_wrong_datamodule_is_a_clear_error(tmp_path):
+    with pytest.raises(ValueError, match="datamodule=coco"):
+        run_training(compose("train", ["model=detector", f"paths.run_dir={tmp_path}"]))
+    with pytest.raises(ValueError, match="point clouds"):
+        run_training(compose("train", ["datamodule=coco", f"paths.run_dir={tmp_path}"]))

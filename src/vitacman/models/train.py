@@ -61,6 +61,12 @@ def run_training(cfg: DictConfig) -> TrainResult:
         if found != cfg.model.name:
             raise ValueError(f"ckpt_path {ckpt_path} is a checkpoint of model {found!r}, "
                              f"this run trains {cfg.model.name!r}")
+    detector = cfg.model.get("kind") == "detector"
+    if detector != cfg.datamodule.get("_target_", "").endswith("DetectionDataModule"):
+        raise ValueError(f"model={cfg.model.name} trains on "
+                         + ("the COCO export: add datamodule=coco (experiment=detector_smoke "
+                            "sets both)" if detector else "point clouds: use datamodule=default")
+                         + f"; got datamodule {cfg.datamodule.get('_target_')}")
     pl.seed_everything(int(cfg.seed), workers=True)
     datamodule = instantiate(cfg.datamodule)
     datamodule.setup("fit")
