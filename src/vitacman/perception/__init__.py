@@ -27,6 +27,7 @@ from vitacman.perception.masks import (
     ground_truth_detections,
     make_masker,
 )
+from vitacman.perception.outputs import write_outputs
 from vitacman.perception.pairing import Pairing, PartPair, overlap_ratios, pair_parts
 from vitacman.perception.pipeline import (
     DirectionStage,
@@ -35,7 +36,6 @@ from vitacman.perception.pipeline import (
     PipelineSettings,
     run_from_config,
     run_pipeline,
-    write_outputs,
 )
 
 __all__ = [

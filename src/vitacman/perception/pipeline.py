@@ -19,16 +19,14 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from vitacman.capture import RGBDFrame
-from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.direction import DirectionEstimator, NormalOnlyEstimator
-from vitacman.geometry import project_points, unproject_depth
-from vitacman.perception.detections import LABEL_NAMES, Detections
+from vitacman.geometry import unproject_depth
+from vitacman.perception.detections import Detections
 from vitacman.perception.grasp import GraspResult, GraspSettings, select_grasp
-from vitacman.perception.gripper import GripperModel, gripper_mesh, write_ply
+from vitacman.perception.gripper import GripperModel
 from vitacman.perception.masks import box_of_mask
 from vitacman.perception.pairing import Pairing, PartPair, pair_parts
 
@@ -188,180 +186,6 @@ def run_pipeline(frame: RGBDFrame, detector, masker, direction: DirectionStage,
                            estimator=direction.estimator.name)
 
 
-# ---------------------------------------------------------------------------------- outputs
-_PALETTE = np.array([[230, 25, 75], [60, 180, 75], [0, 130, 200], [245, 130, 48],
-                     [145, 30, 180], [70, 240, 240], [240, 50, 230], [210, 245, 60]], np.uint8)
-
-
-def _png(path: Path, image: np.ndarray) -> Path:
-    image = np.asarray(image)
-    if image.ndim == 3:
-        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    ok, data = cv2.imencode(".png", image)
-    if not ok:
-        raise ValueError(f"{path}: could not encode the image")
-    return write_bytes_atomic(path, data.tobytes())
-
-
-def _depth_png(path: Path, depth_m: np.ndarray) -> Path:
-    """16-bit PNG in millimetres, 0 = none (the capture's own depth format)."""
-    mm = np.where(np.isfinite(depth_m) & (depth_m > 0), np.round(depth_m * 1000.0), 0)
-    return _png(path, np.clip(mm, 0, np.iinfo(np.uint16).max).astype(np.uint16))
-
-
-def normal_map_image(normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """(H, W, 3) uint8: camera-frame normals mapped (n + 1) / 2 to RGB, black where invalid."""
-    image = np.clip((np.asarray(normals) + 1.0) * 127.5 + 0.5, 0, 255).astype(np.uint8)
-    return np.where(valid[..., None], image, 0).astype(np.uint8)
-
-
-def arrow_mesh(start: np.ndarray, direction: np.ndarray, length: float,
-               radius: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """A square-shaft arrow from `start` along the unit `direction`: vertices (13, 3), faces
-    (16, 3), in the frame of its inputs; shaft 75% of the length, a pyramid head."""
-    d = np.asarray(direction, np.float64)
-    radius = 0.03 * length if radius is None else radius
-    helper = np.eye(3)[int(np.argmin(np.abs(d)))]
-    a = np.cross(d, helper)
-    a /= np.linalg.norm(a)
-    b = np.cross(d, a)
-    square = np.array([a + b, b - a, -a - b, a - b])
-    shaft = 0.75 * length
-    verts = np.concatenate([square * radius, square * radius + shaft * d,
-                            square * 2.5 * radius + shaft * d, [length * d]]) + start
-    faces = [[0, 2, 1], [0, 3, 2]]  # the shaft's back cap
-    for i in range(4):
-        j = (i + 1) % 4
-        faces += [[i, j, 4 + j], [i, 4 + j, 4 + i], [8 + i, 8 + j, 12]]
-    faces += [[8, 9, 10], [8, 10, 11]]  # the head's base
-    return verts, np.array(faces)
-
-
-def overlay_image(result: InferenceResult, arrow_length: float) -> np.ndarray:
-    """The colour image with each pair's masks (handle darker), boxes, grasp point and closing
-    axis, and its direction projected from the point where it was estimated."""
-    frame = result.frame
-    image = frame.rgb.astype(np.float32)
-    for i, part in enumerate(result.parts):
-        colour = _PALETTE[i % len(_PALETTE)].astype(np.float32)
-        m = part.pair.movable_mask
-        image[m] = 0.55 * image[m] + 0.45 * colour
-        if part.pair.holdable_mask is not None:
-            hm = part.pair.holdable_mask
-            image[hm] = 0.3 * image[hm] + 0.7 * colour * 0.55
-    image = np.clip(image, 0, 255).astype(np.uint8)
-    K = frame.intrinsics.K
-    for i, part in enumerate(result.parts):
-        colour = tuple(int(c) for c in _PALETTE[i % len(_PALETTE)])
-        x0, y0, x1, y1 = result.detections.boxes_xyxy[part.pair.movable_index]
-        cv2.rectangle(image, (int(x0), int(y0)), (int(x1) - 1, int(y1) - 1), colour, 1)
-        cv2.putText(image, str(i), (int(x0) + 2, int(y0) + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
-                    colour, 1, cv2.LINE_AA)
-        if part.grasp is not None:
-            g, y_axis, w = part.grasp.grasp_point, part.grasp.T_cam_gripper[:3, 1], part.grasp.width
-            ends = project_points(np.stack([g - 0.5 * w * y_axis, g + 0.5 * w * y_axis]), K)
-            cv2.line(image, *(tuple(int(round(c)) for c in e) for e in ends), (255, 255, 255), 2)
-        if part.direction_point is not None:
-            uv = project_points(part.direction_point[None], K)[0]
-            centre = tuple(int(round(c)) for c in uv)
-            cv2.circle(image, centre, 4, (255, 255, 255), -1)
-            cv2.circle(image, centre, 4, colour, 1)
-            if part.direction is not None:
-                tip = project_points((part.direction_point + arrow_length * part.direction)[None],
-                                     K)[0]
-                cv2.arrowedLine(image, centre, tuple(int(round(c)) for c in tip), (255, 255, 0),
-                                2, cv2.LINE_AA, tipLength=0.25)
-    return image
-
-
-def _scene_ply(path: Path, result: InferenceResult, gripper: GripperModel,
-               settings: PipelineSettings) -> Path:
-    """Coloured cloud (every `ply_stride`-th pixel with depth), the grasps' gripper meshes and
-    the direction arrows (yellow), one PLY in the colour camera frame."""
-    frame = result.frame
-    s = max(1, int(settings.ply_stride))
-    points, valid = unproject_depth(frame.depth[::s, ::s].astype(np.float64),
-                                    frame.intrinsics.K * np.array([[1 / s], [1 / s], [1]]))
-    verts, colors, faces = [points[valid]], [frame.rgb[::s, ::s][valid]], []
-    n = len(verts[0])
-    for part in result.parts:
-        meshes = []
-        if part.grasp is not None:
-            meshes.append(gripper_mesh(gripper, part.grasp.width, part.grasp.T_cam_gripper))
-        if part.direction is not None:
-            v, f = arrow_mesh(part.direction_point, part.direction, settings.arrow_length)
-            meshes.append((v, f, np.tile([255, 255, 0], (len(v), 1))))
-        for v, f, c in meshes:
-            verts.append(v)
-            colors.append(c)
-            faces.append(f + n)
-            n += len(v)
-    return write_ply(path, np.concatenate(verts), np.concatenate(faces) if faces else None,
-                     np.concatenate(colors).astype(np.uint8))
-
-
-def _vec(x) -> list | None:
-    return None if x is None else [float(v) for v in np.asarray(x).ravel()]
-
-
-def write_outputs(result: InferenceResult, out_dir: str | Path, gripper: GripperModel,
-                  settings: PipelineSettings | None = None) -> dict[str, Path]:
-    """Write every output into out_dir; returns {name: path}. Files (all in the colour camera
-    frame): color.png, depth.png (registered sensor depth, 16-bit mm), depth_refined.png,
-    normals.png, masks/pair_XX_{movable,holdable}.png, pairs.json (boxes, scores, mask files,
-    overlaps, unpaired handles), grasp_info.json, direction.json, scene.ply, overlay.png."""
-    settings = settings or PipelineSettings()
-    out = Path(out_dir)
-    frame, det = result.frame, result.detections
-    sensor = frame.sensor_depth if frame.sensor_depth is not None else frame.depth
-    paths = {"color": _png(out / "color.png", frame.rgb),
-             "depth": _depth_png(out / "depth.png", sensor),
-             "depth_refined": _depth_png(out / "depth_refined.png", frame.depth),
-             "normals": _png(out / "normals.png",
-                             normal_map_image(frame.normals, frame.normals_valid))}
-
-    def detection(i: int | None) -> dict | None:
-        if i is None:
-            return None
-        return {"index": i, "label": LABEL_NAMES[int(det.labels[i])],
-                "box_xyxy": _vec(det.boxes_xyxy[i]), "score": float(det.scores[i]),
-                "mask_pixels": int(det.masks[i].sum())}
-
-    pairs, grasps, directions = [], [], []
-    for i, part in enumerate(result.parts):
-        p = part.pair
-        entry = {"pair": i, "movable": detection(p.movable_index),
-                 "holdable": detection(p.holdable_index), "overlap": p.overlap,
-                 "movable_mask": f"masks/pair_{i:02d}_movable.png", "holdable_mask": None}
-        _png(out / entry["movable_mask"], p.movable_mask.astype(np.uint8) * 255)
-        if p.holdable_mask is not None:
-            entry["holdable_mask"] = f"masks/pair_{i:02d}_holdable.png"
-            _png(out / entry["holdable_mask"], p.holdable_mask.astype(np.uint8) * 255)
-        pairs.append(entry)
-        g = part.grasp
-        grasps.append({"pair": i, "grasp": None if g is None else {
-            "T_cam_gripper": np.asarray(g.T_cam_gripper).tolist(), "width": float(g.width),
-            "depth": float(g.depth), "grasp_point": _vec(g.grasp_point),
-            "approach": _vec(g.approach)}, "reason": part.grasp_reason})
-        directions.append({"pair": i, "direction": _vec(part.direction),
-                           "reason": part.direction_reason, "point": _vec(part.direction_point),
-                           "point_source": part.point_source, **part.direction_info})
-    paths["pairs"] = write_json_atomic(out / "pairs.json", {
-        "frame": "pixels of the undistorted colour image", "mask_stage": result.mask_stage,
-        "pairs": pairs, "unpaired_holdables": [
-            {**detection(i), "reason": why} for i, why in result.pairing.unpaired_holdables]})
-    paths["grasp_info"] = write_json_atomic(out / "grasp_info.json", {
-        "frame": FRAME, "gripper_frame": "z approach (into the surface), y closing axis, "
-        "origin midway between the fingertips; origin = grasp_point + depth * approach",
-        "pairs": grasps})
-    paths["direction"] = write_json_atomic(out / "direction.json", {
-        "frame": FRAME, "estimator": result.estimator, "source": result.direction_source,
-        "pairs": directions})
-    paths["scene"] = _scene_ply(out / "scene.ply", result, gripper, settings)
-    paths["overlay"] = _png(out / "overlay.png", overlay_image(result, settings.arrow_length))
-    return paths
-
-
 # ----------------------------------------------------------------------------------- config
 def make_detector(cfg: Mapping, ground_truth=None):
     """The detector of the `detector` config group: learned (a `vitacman-train model=detector`
@@ -474,6 +298,8 @@ def run_from_config(cfg, out_dir: str | Path) -> tuple[InferenceResult, dict[str
     result = run_pipeline(frame, detector, masker, stage, gripper, home, grasp_settings,
                           settings)
     result.mask_stage = mask_stage
+    from vitacman.perception.outputs import write_outputs  # outputs imports this module
+
     return result, write_outputs(result, out_dir, gripper, settings)
 
 
