@@ -55,3 +55,22 @@ def test_rollout_eval_writes_consistent_outputs(renderer, tmp_path):
     assert (out / "success_vs_error.png").stat().st_size > 1000
     gif = Image.open(out / "rollout.gif")
     assert gif.n_frames > 1 and "rollout.gif" in summary
+
+
+def test_shards_partition_the_objects(tmp_path):
+    """`eval.shard=i eval.num_shards=n` jobs of a multirun cover every part exactly once."""
+    from vitacman.assets.catalog import procedural_catalog
+    from vitacman.eval.rollout import select_parts
+
+    index = procedural_catalog(tmp_path / "assets", ["door", "table"], 3).index_json
+    everything = {(m.object_id, k) for m, k in select_parts(index, "test", 0, 1, None)}
+    shards = [{(m.object_id, k) for m, k in select_parts(index, "test", i, 3, None)}
+              for i in range(3)]
+    assert set().union(*shards) == everything and sum(map(len, shards)) == len(everything)
+    assert {o for o, _ in everything} == {f"{c}_{i:04d}" for c in ("door", "table")
+                                          for i in range(3)}
+    assert len(select_parts(index, "test", 0, 1, 2)) == 2
+    with pytest.raises(ValueError, match="eval.shard=3"):
+        select_parts(index, "test", 3, 3, None)
+    with pytest.raises(ValueError, match="no 'train' objects"):
+        select_parts(index, "train", 0, 1, None)
