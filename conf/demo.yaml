@@ -2,7 +2,8 @@
 #   make demo                      (= vitacman-demo; ~20 min on 2 CPU cores, no download)
 #   vitacman-demo demo.force=true  (rebuild every stage instead of reusing finished ones)
 #   vitacman-demo seed=1           (another seed: its own folder)
-#   vitacman-demo demo.train.overrides='[trainer.max_epochs=30]'   (any option of a stage)
+#   vitacman-demo 'demo.train.overrides=["trainer.max_time=00:00:10:00"]'   (any stage option;
+#       each override a quoted string)
 # Every stage is a vitacman entry point run with the overrides below; the report lists the
 # exact commands. Stage folders live under demo.root and are reused when re-run unchanged.
 defaults:
