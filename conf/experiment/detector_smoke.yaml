@@ -1,6 +1,7 @@
 # @package _global_
 # The detector at CPU scale: 256x192 input, a 6-block 192-wide ViT/16 trained from scratch,
-# a 3-layer DETR decoder with 30 queries.
+# a 3-layer DETR decoder with 30 queries whose reference boxes are the top-30 encoder proposals
+# (two-stage query selection: image-dependent from the first step).
 #   vitacman-train experiment=detector_smoke datamodule.dataset=<a vitacman-build root>
 defaults:
   - override /model: detector
@@ -22,6 +23,7 @@ model:
       dec_layers: 3
       ffn_dim: 512
       num_queries: 30
+      query_selection: true
   optim:
     lr: 3.0e-4
     weight_decay: 1.0e-4
