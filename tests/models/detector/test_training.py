@@ -43,8 +43,9 @@ def test_tiny_detector_overfits_to_high_map(overfit, tmp_path):
     summary = run_eval(cfg, tmp_path)
     assert "boxes, all" in summary
     boxes = json.loads((tmp_path / "results.json").read_text())["bbox"]
-    # measured 0.55-0.61 (movable ~0.85, holdable AP50 0.36-0.68: 6-px handles, 16-px patches)
-    assert boxes["all"]["mAP"] >= 0.5
+    # with query selection (detector_smoke's) measured 0.76-0.89 over seeds 0-3 (holdable AP50
+    # 0.57-1.0: 6-px handles, 16-px patches); without it 0.55-0.61, below this floor
+    assert boxes["all"]["mAP"] >= 0.65
     assert boxes["movable"]["AP50"] >= 0.95 and boxes["holdable"]["AP50"] >= 0.25
 
 
