@@ -6,7 +6,8 @@ head and `optim.lr * optim.backbone_lr_scale` on the backbone, `weight_decay`, a
 linear warm-up of `warmup_steps` and a cosine schedule over the run (`scheduler: cosine`).
 
 Logged: `train/` and `val/` `loss` (weighted sum over decoder layers) and the last layer's
-`class`, `bbox`, `giou` terms; after each validation epoch the COCO box metrics of the val set
+`class`, `bbox`, `giou` terms (with `model.net.head.query_selection` also `proposal`, the
+encoder proposals' weighted loss); after each validation epoch the COCO box metrics of the val set
 (`val/mAP`, `val/AP50`, `val/AP75`, `val/APs`, `val/APm`, `val/APl`; -1 where undefined),
 with the predictions post-processed at `metrics.score_threshold`.
 """

@@ -3,7 +3,8 @@
 Input: RGB images (B, 3, H, W) as floats in [0, 1], (H, W) = `image_size` reversed (multiples
 of the patch size); normalised inside with the ImageNet mean and std (DINO's). Output: the
 DETR head's per-layer logits (L, B, Q, 2) (class 0 = holdable, 1 = movable: COCO category id - 1)
-and boxes (L, B, Q, 4) in normalised cxcywh.
+and boxes (L, B, Q, 4) in normalised cxcywh, the first layer's references (B, Q, 4) and, with
+the head's `query_selection`, the encoder proposals (see `detr.DETRHead`).
 
 Config (`model.net`): `image_size` [W, H]; `backbone` (`size` small|base|large or explicit
 `embed_dim`, `depth`, `num_heads`, plus the `vit.ViT` arguments and `pretrained`: a local
