@@ -8,6 +8,7 @@ import json
 import pytest
 
 from vitacman.config import CONF_DIR, compose
+from vitacman.demo.pipeline import METHOD_OF_MODEL
 from vitacman.models.train import run_training
 
 pytestmark = pytest.mark.slow
@@ -50,8 +51,7 @@ def _data_overrides(name: str, primary: str, demo, run_dir) -> list[str]:
     if primary == "train":
         return [f"datamodule.dataset={dataset}", f"paths.run_dir={run_dir}"]
     methods = [f"eval.methods.{method}.{key}"
-               for method, model in (("vitacman", "flownet"), ("no_normal", "flownet_no_normal"),
-                                     ("flowbot3d", "flowbot3d"))
+               for model, method in METHOD_OF_MODEL.items()
                for key in (f"checkpoint={root / f'train_{model}' / 'checkpoints' / 'best.ckpt'}",
                            "num_points=256")]
     if name.startswith("rollouts"):

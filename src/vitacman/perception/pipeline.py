@@ -246,7 +246,7 @@ def make_direction_stage(cfg: Mapping, ground_truth=None, flow_delta: float = 0.
         return DirectionStage(NormalOnlyEstimator(), None,
                               f"normal_only: no flow-net checkpoint for {name} "
                               f"(direction.checkpoint=.../best.ckpt)")
-    from vitacman.eval.methods import network_flow
+    from vitacman.models.flow_predictor import network_flow
 
     predict = network_flow(cfg["checkpoint"], cfg.get("model"), int(cfg.get("num_points", 8192)),
                            int(cfg.get("seed", 0)))
