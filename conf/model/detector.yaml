@@ -31,6 +31,8 @@ net:
     box_refine: true            # iterative box refinement (the convergence aid); false: fixed anchors
     query_selection: false      # two-stage: top-num_queries encoder proposals are the references
     proposal_size: 0.1          # proposals' anchor: the patch cell centre, this wide and high
+    spatial_prior: false        # conv stem at half the patch stride: proposals on the fine level
+    prior_width: 64             # the stem's widest conv channels
   postprocess:                  # Detector.predict: top-k (query, class), threshold, class-wise NMS
     score_threshold: 0.3
     nms_iou: 0.7
@@ -45,7 +47,11 @@ loss:                           # SetCriterion: focal class + L1 + GIoU, per dec
   aux: true                     # auxiliary losses on every decoder layer
   one_to_many_repeats: 1        # > 1: one-to-many auxiliary matching (targets repeated k times)
   one_to_many_weight: 1.0
-  weight_proposals: 1.0         # encoder proposals' Hungarian loss (with head.query_selection)
+  weight_proposals: 1.0         # encoder proposals' loss (with head.query_selection)
+  proposal_assignment: hungarian  # hungarian (one-to-one) | dense (every token in a box's centre)
+  dense_centre: 0.5             # dense: the central fraction of each box whose tokens learn it
+  class_loss: focal             # focal | varifocal (IoU-aware targets: scores rank by fit)
+  varifocal_alpha: 0.75
   matcher: {cost_class: 2.0, cost_bbox: 5.0, cost_giou: 2.0}
 optim:
   lr: 1.0e-4

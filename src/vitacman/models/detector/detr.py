@@ -13,7 +13,13 @@ convergence aid) the references are image-dependent from the first step: every e
 predicts class logits and a proposal box, sigmoid(delta + logit(anchor)), the anchor being its
 patch cell's centre with the fixed size `proposal_size` (normalised); the `num_queries` tokens
 of highest class score give the decoder's initial references (gradient-detached), while the
-content queries stay learned. The proposals are returned for their own Hungarian-matched loss.
+content queries stay learned. The proposals are returned for their own loss (Hungarian-matched
+or dense, see `losses.SetCriterion`).
+
+With `spatial_prior` (ViT-Adapter's spatial prior module, one level) a small conv stem on the
+image adds features at half the patch stride, fused with the 2x-upsampled encoder memory: the
+proposals come from this fine level (a 16-pixel patch is wider than most handles) and the
+decoder attends to both levels (each with its own level embedding).
 """
 
 from __future__ import annotations
@@ -36,13 +42,21 @@ def sine_embedding(coords: torch.Tensor, dim: int, temperature: float = 10000.0)
     return torch.cat([angles.sin(), angles.cos()], -1).flatten(-2)
 
 
-def cell_anchors(h: int, w: int, size: float, device) -> torch.Tensor:
-    """(h*w, 4) normalised cxcywh boxes of the patch cells (row-major, the tokens' order):
-    each centred on its cell, `size` wide and high."""
+def cell_boxes(h: int, w: int, device) -> torch.Tensor:
+    """(h*w, 4) normalised cxcywh boxes of the cells of an (h, w) grid, row-major (the tokens'
+    order): centre and size 1/w x 1/h."""
     ys = (torch.arange(h, device=device) + 0.5) / h
     xs = (torch.arange(w, device=device) + 0.5) / w
     cy, cx = (g.flatten() for g in torch.meshgrid(ys, xs, indexing="ij"))
-    return torch.stack([cx, cy, torch.full_like(cx, size), torch.full_like(cx, size)], -1)
+    return torch.stack([cx, cy, torch.full_like(cx, 1 / w), torch.full_like(cx, 1 / h)], -1)
+
+
+def cell_anchors(h: int, w: int, size: float, device) -> torch.Tensor:
+    """(h*w, 4) normalised cxcywh boxes of the patch cells (row-major, the tokens' order):
+    each centred on its cell, `size` wide and high."""
+    cells = cell_boxes(h, w, device)
+    cells[:, 2:] = size
+    return cells
 
 
 def grid_position(h: int, w: int, dim: int, device) -> torch.Tensor:
@@ -94,17 +108,51 @@ class DecoderLayer(nn.Module):
         return self.norm3(tgt + self.ffn(tgt))
 
 
+def conv_block(c_in: int, c_out: int, stride: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(c_in, c_out, 3, stride, 1, bias=False),
+                         nn.GroupNorm(min(8, c_out), c_out), nn.ReLU(inplace=True))
+
+
+class SpatialPrior(nn.Module):
+    """Fine features at half the patch stride: a conv stem on the (normalised) images
+    (B, 3, H, W) plus the bilinearly 2x-upsampled memory (B, h*w, d) of the (h, w) patch grid,
+    mixed by a 3x3 conv -> (B, 2h*2w, d), row-major."""
+
+    def __init__(self, d_model: int, patch_size: int, width: int = 64):
+        super().__init__()
+        n_down = int(math.log2(patch_size)) - 1
+        if patch_size < 4 or 2 ** (n_down + 1) != patch_size:
+            raise ValueError(f"spatial_prior needs a power-of-two patch size >= 4, got "
+                             f"{patch_size}")
+        chans = [3] + [max(width // 2 ** (n_down - 1 - i), 8) for i in range(n_down)]
+        self.stem = nn.Sequential(*(conv_block(a, b, 2) for a, b in zip(chans[:-1], chans[1:])),
+                                  nn.Conv2d(chans[-1], d_model, 1))
+        self.mix = conv_block(d_model, d_model, 1)
+        self.norm = nn.LayerNorm(d_model)
+
+    def forward(self, images: torch.Tensor, memory: torch.Tensor, h: int,
+                w: int) -> torch.Tensor:
+        coarse = memory.transpose(1, 2).reshape(memory.shape[0], -1, h, w)
+        fine = self.stem(images) + nn.functional.interpolate(
+            coarse, size=(2 * h, 2 * w), mode="bilinear", align_corners=False)
+        fine = fine + self.mix(fine)
+        return self.norm(fine.flatten(2).transpose(1, 2))
+
+
 class DETRHead(nn.Module):
-    """tokens (B, h, w, in_dim) -> {"logits": (L, B, Q, C), "boxes": (L, B, Q, 4) normalised
-    cxcywh, "references": (B, Q, 4) the first layer's reference boxes}, L = decoder layers (the
-    last is the prediction). With `query_selection` also the encoder proposals
-    "enc_logits" (B, h*w, C), "enc_boxes" (B, h*w, 4) and "enc_topk" (B, Q), the indices of the
-    tokens whose proposals became the references."""
+    """tokens (B, h, w, in_dim) [, images (B, 3, H, W) with `spatial_prior`] -> {"logits":
+    (L, B, Q, C), "boxes": (L, B, Q, 4) normalised cxcywh, "references": (B, Q, 4) the first
+    layer's reference boxes}, L = decoder layers (the last is the prediction). With
+    `query_selection` also the encoder proposals of the finest level's N tokens (N = h*w, or
+    2h*2w with `spatial_prior`): "enc_logits" (B, N, C), "enc_boxes" (B, N, 4), "enc_cells"
+    (N, 4) the tokens' grid cells (cxcywh) and "enc_topk" (B, Q), the indices of the tokens
+    whose proposals became the references."""
 
     def __init__(self, in_dim: int, num_classes: int = 2, d_model: int = 256, nhead: int = 8,
                  enc_layers: int = 1, dec_layers: int = 6, ffn_dim: int = 1024,
                  num_queries: int = 100, dropout: float = 0.0, box_refine: bool = True,
                  query_selection: bool = False, proposal_size: float = 0.1,
+                 spatial_prior: bool = False, prior_width: int = 64, patch_size: int = 16,
                  prior_prob: float = 0.01):
         super().__init__()
         if not 0 < proposal_size < 1:
@@ -118,6 +166,9 @@ class DETRHead(nn.Module):
         self.decoder = nn.ModuleList(DecoderLayer(d_model, nhead, ffn_dim, dropout)
                                      for _ in range(dec_layers))
         self.query_content = nn.Embedding(num_queries, d_model)
+        self.spatial_prior = (SpatialPrior(d_model, patch_size, prior_width) if spatial_prior
+                              else None)
+        self.level_embed = nn.Embedding(2, d_model) if spatial_prior else None
         if query_selection:
             self.enc_output = nn.Sequential(nn.Linear(d_model, d_model), nn.LayerNorm(d_model))
             self.enc_class_head = nn.Linear(d_model, num_classes)
@@ -148,16 +199,27 @@ class DETRHead(nn.Module):
                 nn.init.zeros_(head.layers[-1].weight)
                 nn.init.zeros_(head.layers[-1].bias)
 
-    def forward(self, tokens: torch.Tensor) -> dict[str, torch.Tensor]:
+    def forward(self, tokens: torch.Tensor,
+                images: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         b, h, w, _ = tokens.shape
         memory = self.input_proj(tokens.flatten(1, 2))
         memory_pos = grid_position(h, w, self.d_model, tokens.device).to(memory.dtype)[None]
         for layer in self.encoder:
             memory = layer(memory, memory_pos)
+        finest = (memory, h, w)
+        if self.spatial_prior is not None:
+            if images is None:
+                raise ValueError("a head with spatial_prior needs the images")
+            fine = self.spatial_prior(images, memory, h, w)
+            finest = (fine, 2 * h, 2 * w)
+            fine_pos = grid_position(2 * h, 2 * w, self.d_model, tokens.device).to(fine.dtype)
+            levels = self.level_embed.weight.to(fine.dtype)
+            memory = torch.cat([memory, fine], 1)
+            memory_pos = torch.cat([memory_pos + levels[0], fine_pos[None] + levels[1]], 1)
         tgt = self.query_content.weight[None].expand(b, -1, -1)
         out = {}
         if self.query_selection:
-            out = self.proposals(memory, h, w)
+            out = self.proposals(*finest)
             ref = out["enc_boxes"].gather(1, out["enc_topk"][..., None].expand(-1, -1, 4)).detach()
         else:
             ref = self.anchors.weight.sigmoid()[None].expand(b, -1, -1)
@@ -175,9 +237,10 @@ class DETRHead(nn.Module):
         return {"logits": torch.stack(logits), "boxes": torch.stack(boxes), **out}
 
     def proposals(self, memory: torch.Tensor, h: int, w: int) -> dict[str, torch.Tensor]:
-        """Encoder proposals of memory (B, h*w, d_model): "enc_logits" (B, h*w, C),
-        "enc_boxes" (B, h*w, 4) normalised cxcywh, "enc_topk" (B, Q) token indices of the
-        highest class scores (max over classes), best first."""
+        """Encoder proposals of memory (B, h*w, d_model) on an (h, w) grid: "enc_logits"
+        (B, h*w, C), "enc_boxes" (B, h*w, 4) normalised cxcywh, "enc_cells" (h*w, 4) the grid
+        cells, "enc_topk" (B, Q) token indices of the highest class scores (max over classes),
+        best first."""
         if h * w < self.num_queries:
             raise ValueError(f"query selection needs at least num_queries={self.num_queries} "
                              f"tokens, the image has {h}x{w}")
@@ -186,4 +249,5 @@ class DETRHead(nn.Module):
         enc_logits = self.enc_class_head(x)
         enc_boxes = (self.enc_box_head(x) + inverse_sigmoid(anchors)).sigmoid()
         topk = enc_logits.max(-1).values.topk(self.num_queries, dim=1).indices
-        return {"enc_logits": enc_logits, "enc_boxes": enc_boxes, "enc_topk": topk}
+        return {"enc_logits": enc_logits, "enc_boxes": enc_boxes, "enc_topk": topk,
+                "enc_cells": cell_boxes(h, w, memory.device).to(memory.dtype)}

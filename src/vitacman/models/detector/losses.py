@@ -11,8 +11,16 @@ listed k times, so up to k queries learn each object per step (inference keeps t
 layer and removes duplicates by NMS).
 
 Encoder proposals (the head's `query_selection`: outputs "enc_logits", "enc_boxes") get their
-own Hungarian-matched terms, added with weight `weight_proposals` and reported as `proposal`
-(their weighted class + bbox + giou sum).
+own terms, added with weight `weight_proposals` and reported as `proposal` (their weighted
+class + bbox + giou sum). `proposal_assignment: hungarian` matches them one-to-one like a
+decoder layer; `dense` (a convergence aid after Co-DETR's collaborative one-to-many heads and
+FCOS's centre sampling) makes every token whose cell centre lies in a target's central region
+(the box scaled by `dense_centre`, at least the token's cell) learn that target, the smallest
+target where regions overlap, normalised by the number of such tokens: many positives per
+object and step instead of one.
+
+`class_loss: varifocal` (VarifocalNet, as RT-DETR uses it) replaces the focal term's 0/1
+targets by the IoU of the matched box (detached), so scores rank boxes by how well they fit.
 """
 
 from __future__ import annotations
@@ -20,7 +28,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from vitacman.models.detector.box_ops import cxcywh_to_xyxy, generalized_box_iou
+from vitacman.models.detector.box_ops import box_iou, cxcywh_to_xyxy, generalized_box_iou
 from vitacman.models.detector.matcher import HungarianMatcher
 
 
@@ -36,11 +44,44 @@ def sigmoid_focal_loss(logits: torch.Tensor, targets: torch.Tensor, alpha: float
     return loss.sum()
 
 
+def varifocal_loss(logits: torch.Tensor, onehot: torch.Tensor, quality: torch.Tensor,
+                   alpha: float = 0.75, gamma: float = 2.0) -> torch.Tensor:
+    """Summed varifocal loss: BCE of logits against the IoU-aware targets onehot * quality
+    (same shape), positives weighted by their target, negatives by alpha * p ** gamma."""
+    target = onehot * quality
+    weight = alpha * logits.detach().sigmoid() ** gamma * (1 - onehot) + target
+    return F.binary_cross_entropy_with_logits(logits, target, weight=weight, reduction="sum")
+
+
+def dense_assignment(cells: torch.Tensor, boxes: torch.Tensor,
+                     centre: float = 0.5) -> torch.Tensor:
+    """(N,) index of the target each grid token learns, -1 for none: cells (N, 4) cxcywh of
+    the tokens' cells, boxes (T, 4) cxcywh targets. A token learns a target when its cell
+    centre is within max(centre * box, cell) / 2 of the box centre on both axes (so the cell
+    holding a tiny box's centre always does); the smallest such target."""
+    if len(boxes) == 0:
+        return torch.full((len(cells),), -1, dtype=torch.int64, device=cells.device)
+    offset = (cells[:, None, :2] - boxes[None, :, :2]).abs()                       # (N, T, 2)
+    half = torch.maximum(boxes[None, :, 2:] * centre, cells[:, None, 2:]) / 2
+    inside = (offset <= half).all(-1)
+    area = torch.where(inside, (boxes[:, 2] * boxes[:, 3])[None], torch.inf)
+    return torch.where(inside.any(1), area.argmin(1), -1)
+
+
 class SetCriterion:
     def __init__(self, weight_class: float = 2.0, weight_bbox: float = 5.0,
                  weight_giou: float = 2.0, focal_alpha: float = 0.25, focal_gamma: float = 2.0,
                  aux: bool = True, matcher: dict | None = None, one_to_many_repeats: int = 1,
-                 one_to_many_weight: float = 1.0, weight_proposals: float = 1.0):
+                 one_to_many_weight: float = 1.0, weight_proposals: float = 1.0,
+                 proposal_assignment: str = "hungarian", dense_centre: float = 0.5,
+                 class_loss: str = "focal", varifocal_alpha: float = 0.75):
+        if proposal_assignment not in ("hungarian", "dense"):
+            raise ValueError(f"loss.proposal_assignment {proposal_assignment!r}: "
+                             "hungarian | dense")
+        if class_loss not in ("focal", "varifocal"):
+            raise ValueError(f"loss.class_loss {class_loss!r}: focal | varifocal")
+        self.proposal_assignment, self.dense_centre = proposal_assignment, float(dense_centre)
+        self.class_loss, self.varifocal_alpha = class_loss, float(varifocal_alpha)
         self.weights = {"class": weight_class, "bbox": weight_bbox, "giou": weight_giou}
         self.repeats, self.repeat_weight = int(one_to_many_repeats), float(one_to_many_weight)
         self.alpha, self.gamma, self.aux = focal_alpha, focal_gamma, aux
@@ -51,18 +92,43 @@ class SetCriterion:
     def layer_terms(self, logits: torch.Tensor, boxes: torch.Tensor, targets: list[dict],
                     num_boxes: float) -> dict[str, torch.Tensor]:
         """class / bbox / giou terms of one decoder layer: logits (B, Q, C), boxes (B, Q, 4)."""
-        indices = self.matcher(logits, boxes, targets)
+        return self.pair_terms(logits, boxes, targets, self.matcher(logits, boxes, targets),
+                               num_boxes)
+
+    def dense_terms(self, logits: torch.Tensor, boxes: torch.Tensor, cells: torch.Tensor,
+                    targets: list[dict]) -> dict[str, torch.Tensor]:
+        """class / bbox / giou terms of grid proposals, logits (B, N, C), boxes (B, N, 4),
+        cells (N, 4), under the dense assignment, normalised by its number of positives."""
+        indices = []
+        for t in targets:
+            assigned = dense_assignment(cells, t["boxes"], self.dense_centre)
+            token = torch.nonzero(assigned >= 0).flatten()
+            indices.append((token, assigned[token]))
+        num_pos = max(float(sum(len(q) for q, _ in indices)), 1.0)
+        return self.pair_terms(logits, boxes, targets, indices, num_pos)
+
+    def pair_terms(self, logits: torch.Tensor, boxes: torch.Tensor, targets: list[dict],
+                   indices: list[tuple[torch.Tensor, torch.Tensor]],
+                   norm: float) -> dict[str, torch.Tensor]:
+        """class / bbox / giou terms of predictions paired with targets by `indices` (per
+        image: prediction indices, target indices), each sum divided by `norm`."""
         batch = torch.cat([torch.full_like(q, b) for b, (q, _) in enumerate(indices)])
         query = torch.cat([q for q, _ in indices])
         labels = torch.cat([t["labels"][j] for t, (_, j) in zip(targets, indices, strict=True)])
         matched = torch.cat([t["boxes"][j] for t, (_, j) in zip(targets, indices, strict=True)])
         onehot = torch.zeros_like(logits)
         onehot[batch, query, labels] = 1.0
-        pred = boxes[batch, query]
-        giou = generalized_box_iou(cxcywh_to_xyxy(pred), cxcywh_to_xyxy(matched)).diagonal()
-        return {"class": sigmoid_focal_loss(logits, onehot, self.alpha, self.gamma) / num_boxes,
-                "bbox": F.l1_loss(pred, matched, reduction="sum") / num_boxes,
-                "giou": (1 - giou).sum() / num_boxes}
+        pred_xyxy, matched_xyxy = cxcywh_to_xyxy(boxes[batch, query]), cxcywh_to_xyxy(matched)
+        giou = generalized_box_iou(pred_xyxy, matched_xyxy).diagonal()
+        if self.class_loss == "varifocal":
+            quality = torch.zeros_like(logits)
+            quality[batch, query, labels] = box_iou(pred_xyxy, matched_xyxy)[0].diagonal().detach()
+            class_term = varifocal_loss(logits, onehot, quality, self.varifocal_alpha, self.gamma)
+        else:
+            class_term = sigmoid_focal_loss(logits, onehot, self.alpha, self.gamma)
+        return {"class": class_term / norm,
+                "bbox": F.l1_loss(boxes[batch, query], matched, reduction="sum") / norm,
+                "giou": (1 - giou).sum() / norm}
 
     def __call__(self, outputs: dict[str, torch.Tensor],
                  targets: list[dict]) -> dict[str, torch.Tensor]:
@@ -85,7 +151,10 @@ class SetCriterion:
                                                          for k, v in many.items())
         if "enc_logits" not in outputs:
             return {"loss": total, **last}
-        enc = self.layer_terms(outputs["enc_logits"].float(), outputs["enc_boxes"].float(),
-                               targets, num_boxes)
+        enc_logits, enc_boxes = outputs["enc_logits"].float(), outputs["enc_boxes"].float()
+        if self.proposal_assignment == "dense":
+            enc = self.dense_terms(enc_logits, enc_boxes, outputs["enc_cells"].float(), targets)
+        else:
+            enc = self.layer_terms(enc_logits, enc_boxes, targets, num_boxes)
         proposal = sum(self.weights[k] * v for k, v in enc.items())
         return {"loss": total + self.weight_proposals * proposal, **last, "proposal": proposal}

@@ -39,7 +39,8 @@ class DetectorNet(nn.Module):
                              persistent=False)
 
     def forward(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
-        return self.head(self.backbone((images - self.mean) / self.std))
+        normalised = (images - self.mean) / self.std
+        return self.head(self.backbone(normalised), normalised)
 
 
 def backbone_args(cfg: Mapping) -> dict:
@@ -67,5 +68,6 @@ def build_detector(net: Mapping) -> DetectorNet:
                          f"patch size {backbone.patch_size}")
     if net["backbone"].get("pretrained"):
         load_pretrained_backbone(backbone, net["backbone"]["pretrained"])
-    head = DETRHead(backbone.embed_dim, NUM_CLASSES, **net["head"])
+    head = DETRHead(backbone.embed_dim, NUM_CLASSES, patch_size=backbone.patch_size,
+                    **net["head"])
     return DetectorNet(backbone, head, (width, height))
