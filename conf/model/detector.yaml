@@ -33,6 +33,7 @@ net:
     proposal_size: 0.1          # proposals' anchor: the patch cell centre, this wide and high
     spatial_prior: false        # conv stem at half the patch stride: proposals on the fine level
     prior_width: 64             # the stem's widest conv channels
+    prior_blocks: 0             # residual 3x3 blocks at the stem's last stride (receptive field)
   postprocess:                  # Detector.predict: top-k (query, class), threshold, class-wise NMS
     score_threshold: 0.3
     nms_iou: 0.7
@@ -50,7 +51,8 @@ loss:                           # SetCriterion: focal class + L1 + GIoU, per dec
   weight_proposals: 1.0         # encoder proposals' loss (with head.query_selection)
   proposal_assignment: hungarian  # hungarian (one-to-one) | dense (every token in a box's centre)
   dense_centre: 0.5             # dense: the central fraction of each box whose tokens learn it
-  class_loss: focal             # focal | varifocal (IoU-aware targets: scores rank by fit)
+  class_loss: focal             # decoder: focal | varifocal (IoU-aware targets: scores rank by fit)
+  proposal_class_loss: focal    # encoder proposals: focal | varifocal
   varifocal_alpha: 0.75
   matcher: {cost_class: 2.0, cost_bbox: 5.0, cost_giou: 2.0}
 optim:

@@ -187,3 +187,22 @@ def test_the_datamodule_sets_torch_threads(synthetic_dataset):
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_lightning_messages_print_once_under_hydra_logging(caplog):
+    """With a root handler (Hydra's), the `lightning` package's own console handler goes."""
+    import logging
+
+    from vitacman.models.train import log_lightning_once
+
+    package = logging.getLogger("lightning")
+    own = logging.StreamHandler()
+    package.addHandler(own)
+    try:
+        with caplog.at_level(logging.INFO):          # caplog's handler sits on the root
+            log_lightning_once()
+            logging.getLogger("lightning.pytorch.test").info("once")
+        assert own not in package.handlers and not package.handlers
+        assert [r.getMessage() for r in caplog.records].count("once") == 1
+    finally:
+        package.removeHandler(own)

@@ -7,6 +7,7 @@ Writes into `<run dir>/checkpoints/`: `best.ckpt` (lowest `checkpoint.monitor`),
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,6 +52,19 @@ def resolved(cfg: DictConfig) -> DictConfig:
         for key, value in cfg.items() if key != "hydra"})
 
 
+def log_lightning_once() -> None:
+    """Under Hydra (the root logger has handlers) Lightning's records reach the console and the
+    run's log file through Hydra's handlers; the `lightning` package's own console handler
+    would print each of them a second time, so it is removed (and the subpackages' own, which
+    they add with propagation off when imported before logging is configured)."""
+    if logging.getLogger().handlers:
+        for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
+            package = logging.getLogger(name)
+            for handler in list(package.handlers):
+                package.removeHandler(handler)
+            package.propagate = True
+
+
 def run_training(cfg: DictConfig) -> TrainResult:
     """Train `cfg.model` on `cfg.datamodule`; FileNotFoundError / ValueError on bad input."""
     ckpt_path = cfg.get("ckpt_path")
@@ -67,6 +81,7 @@ def run_training(cfg: DictConfig) -> TrainResult:
                          + ("the COCO export: add datamodule=coco (experiment=detector_smoke "
                             "sets both)" if detector else "point clouds: use datamodule=default")
                          + f"; got datamodule {cfg.datamodule.get('_target_')}")
+    log_lightning_once()
     pl.seed_everything(int(cfg.seed), workers=True)
     datamodule = instantiate(cfg.datamodule)
     datamodule.setup("fit")

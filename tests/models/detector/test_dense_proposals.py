@@ -60,9 +60,10 @@ def test_varifocal_scores_rise_with_the_fit():
 
 
 def test_spatial_prior_gives_a_fine_grid_and_the_proposals_use_it():
-    prior = SpatialPrior(32, patch_size=16, width=16)
-    fine = prior(torch.randn(2, 3, 32, 48), torch.randn(2, 6, 32), 2, 3)
-    assert fine.shape == (2, 24, 32)
+    for blocks in (0, 2):
+        prior = SpatialPrior(32, patch_size=16, width=16, blocks=blocks)
+        fine = prior(torch.randn(2, 3, 32, 48), torch.randn(2, 6, 32), 2, 3)
+        assert fine.shape == (2, 24, 32)
     torch.manual_seed(0)
     net = DETRHead(16, 2, spatial_prior=True, prior_width=16, patch_size=16, **HEAD)
     out = net(torch.randn(2, 2, 3, 16), torch.randn(2, 3, 32, 48))

@@ -113,19 +113,33 @@ def conv_block(c_in: int, c_out: int, stride: int) -> nn.Sequential:
                          nn.GroupNorm(min(8, c_out), c_out), nn.ReLU(inplace=True))
 
 
+class ResidualBlock(nn.Module):
+    """x + conv(conv(x)), 3x3 convs with group norm, channels kept."""
+
+    def __init__(self, channels: int):
+        super().__init__()
+        self.body = nn.Sequential(conv_block(channels, channels, 1),
+                                  conv_block(channels, channels, 1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.body(x)
+
+
 class SpatialPrior(nn.Module):
     """Fine features at half the patch stride: a conv stem on the (normalised) images
-    (B, 3, H, W) plus the bilinearly 2x-upsampled memory (B, h*w, d) of the (h, w) patch grid,
-    mixed by a 3x3 conv -> (B, 2h*2w, d), row-major."""
+    (B, 3, H, W), `blocks` residual blocks deep at its last stride, plus the bilinearly
+    2x-upsampled memory (B, h*w, d) of the (h, w) patch grid, mixed by a 3x3 conv ->
+    (B, 2h*2w, d), row-major."""
 
-    def __init__(self, d_model: int, patch_size: int, width: int = 64):
+    def __init__(self, d_model: int, patch_size: int, width: int = 64, blocks: int = 0):
         super().__init__()
         n_down = int(math.log2(patch_size)) - 1
         if patch_size < 4 or 2 ** (n_down + 1) != patch_size:
             raise ValueError(f"spatial_prior needs a power-of-two patch size >= 4, got "
                              f"{patch_size}")
         chans = [3] + [max(width // 2 ** (n_down - 1 - i), 8) for i in range(n_down)]
-        self.stem = nn.Sequential(*(conv_block(a, b, 2) for a, b in zip(chans[:-1], chans[1:])),
+        downs = (conv_block(a, b, 2) for a, b in zip(chans[:-1], chans[1:], strict=True))
+        self.stem = nn.Sequential(*downs, *(ResidualBlock(chans[-1]) for _ in range(blocks)),
                                   nn.Conv2d(chans[-1], d_model, 1))
         self.mix = conv_block(d_model, d_model, 1)
         self.norm = nn.LayerNorm(d_model)
@@ -152,7 +166,8 @@ class DETRHead(nn.Module):
                  enc_layers: int = 1, dec_layers: int = 6, ffn_dim: int = 1024,
                  num_queries: int = 100, dropout: float = 0.0, box_refine: bool = True,
                  query_selection: bool = False, proposal_size: float = 0.1,
-                 spatial_prior: bool = False, prior_width: int = 64, patch_size: int = 16,
+                 spatial_prior: bool = False, prior_width: int = 64, prior_blocks: int = 0,
+                 patch_size: int = 16,
                  prior_prob: float = 0.01):
         super().__init__()
         if not 0 < proposal_size < 1:
@@ -166,8 +181,8 @@ class DETRHead(nn.Module):
         self.decoder = nn.ModuleList(DecoderLayer(d_model, nhead, ffn_dim, dropout)
                                      for _ in range(dec_layers))
         self.query_content = nn.Embedding(num_queries, d_model)
-        self.spatial_prior = (SpatialPrior(d_model, patch_size, prior_width) if spatial_prior
-                              else None)
+        self.spatial_prior = (SpatialPrior(d_model, patch_size, prior_width, prior_blocks)
+                              if spatial_prior else None)
         self.level_embed = nn.Embedding(2, d_model) if spatial_prior else None
         if query_selection:
             self.enc_output = nn.Sequential(nn.Linear(d_model, d_model), nn.LayerNorm(d_model))

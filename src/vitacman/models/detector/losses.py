@@ -19,8 +19,10 @@ FCOS's centre sampling) makes every token whose cell centre lies in a target's c
 target where regions overlap, normalised by the number of such tokens: many positives per
 object and step instead of one.
 
-`class_loss: varifocal` (VarifocalNet, as RT-DETR uses it) replaces the focal term's 0/1
-targets by the IoU of the matched box (detached), so scores rank boxes by how well they fit.
+`class_loss: varifocal` (VarifocalNet, as RT-DETR uses it) replaces the decoder layers' focal
+0/1 targets by the IoU of the matched box (detached), so scores rank boxes by how well they fit;
+`proposal_class_loss` chooses the same for the proposals (focal by default: the top proposals
+become the queries, and IoU targets would keep a tiny handle's low-IoU tokens out of them).
 """
 
 from __future__ import annotations
@@ -74,14 +76,18 @@ class SetCriterion:
                  aux: bool = True, matcher: dict | None = None, one_to_many_repeats: int = 1,
                  one_to_many_weight: float = 1.0, weight_proposals: float = 1.0,
                  proposal_assignment: str = "hungarian", dense_centre: float = 0.5,
-                 class_loss: str = "focal", varifocal_alpha: float = 0.75):
+                 class_loss: str = "focal", proposal_class_loss: str = "focal",
+                 varifocal_alpha: float = 0.75):
         if proposal_assignment not in ("hungarian", "dense"):
             raise ValueError(f"loss.proposal_assignment {proposal_assignment!r}: "
                              "hungarian | dense")
-        if class_loss not in ("focal", "varifocal"):
-            raise ValueError(f"loss.class_loss {class_loss!r}: focal | varifocal")
+        for key, value in (("class_loss", class_loss),
+                           ("proposal_class_loss", proposal_class_loss)):
+            if value not in ("focal", "varifocal"):
+                raise ValueError(f"loss.{key} {value!r}: focal | varifocal")
         self.proposal_assignment, self.dense_centre = proposal_assignment, float(dense_centre)
-        self.class_loss, self.varifocal_alpha = class_loss, float(varifocal_alpha)
+        self.class_loss, self.proposal_class_loss = class_loss, proposal_class_loss
+        self.varifocal_alpha = float(varifocal_alpha)
         self.weights = {"class": weight_class, "bbox": weight_bbox, "giou": weight_giou}
         self.repeats, self.repeat_weight = int(one_to_many_repeats), float(one_to_many_weight)
         self.alpha, self.gamma, self.aux = focal_alpha, focal_gamma, aux
@@ -90,10 +96,10 @@ class SetCriterion:
                                         **(matcher or {}))
 
     def layer_terms(self, logits: torch.Tensor, boxes: torch.Tensor, targets: list[dict],
-                    num_boxes: float) -> dict[str, torch.Tensor]:
+                    num_boxes: float, class_loss: str | None = None) -> dict[str, torch.Tensor]:
         """class / bbox / giou terms of one decoder layer: logits (B, Q, C), boxes (B, Q, 4)."""
         return self.pair_terms(logits, boxes, targets, self.matcher(logits, boxes, targets),
-                               num_boxes)
+                               num_boxes, class_loss or self.class_loss)
 
     def dense_terms(self, logits: torch.Tensor, boxes: torch.Tensor, cells: torch.Tensor,
                     targets: list[dict]) -> dict[str, torch.Tensor]:
@@ -105,13 +111,15 @@ class SetCriterion:
             token = torch.nonzero(assigned >= 0).flatten()
             indices.append((token, assigned[token]))
         num_pos = max(float(sum(len(q) for q, _ in indices)), 1.0)
-        return self.pair_terms(logits, boxes, targets, indices, num_pos)
+        return self.pair_terms(logits, boxes, targets, indices, num_pos,
+                               self.proposal_class_loss)
 
     def pair_terms(self, logits: torch.Tensor, boxes: torch.Tensor, targets: list[dict],
-                   indices: list[tuple[torch.Tensor, torch.Tensor]],
-                   norm: float) -> dict[str, torch.Tensor]:
+                   indices: list[tuple[torch.Tensor, torch.Tensor]], norm: float,
+                   class_loss: str) -> dict[str, torch.Tensor]:
         """class / bbox / giou terms of predictions paired with targets by `indices` (per
-        image: prediction indices, target indices), each sum divided by `norm`."""
+        image: prediction indices, target indices), each sum divided by `norm`; the class term
+        `class_loss` (focal | varifocal)."""
         batch = torch.cat([torch.full_like(q, b) for b, (q, _) in enumerate(indices)])
         query = torch.cat([q for q, _ in indices])
         labels = torch.cat([t["labels"][j] for t, (_, j) in zip(targets, indices, strict=True)])
@@ -120,7 +128,7 @@ class SetCriterion:
         onehot[batch, query, labels] = 1.0
         pred_xyxy, matched_xyxy = cxcywh_to_xyxy(boxes[batch, query]), cxcywh_to_xyxy(matched)
         giou = generalized_box_iou(pred_xyxy, matched_xyxy).diagonal()
-        if self.class_loss == "varifocal":
+        if class_loss == "varifocal":
             quality = torch.zeros_like(logits)
             quality[batch, query, labels] = box_iou(pred_xyxy, matched_xyxy)[0].diagonal().detach()
             class_term = varifocal_loss(logits, onehot, quality, self.varifocal_alpha, self.gamma)
@@ -155,6 +163,7 @@ class SetCriterion:
         if self.proposal_assignment == "dense":
             enc = self.dense_terms(enc_logits, enc_boxes, outputs["enc_cells"].float(), targets)
         else:
-            enc = self.layer_terms(enc_logits, enc_boxes, targets, num_boxes)
+            enc = self.layer_terms(enc_logits, enc_boxes, targets, num_boxes,
+                                   self.proposal_class_loss)
         proposal = sum(self.weights[k] * v for k, v in enc.items())
         return {"loss": total + self.weight_proposals * proposal, **last, "proposal": proposal}
