@@ -1,15 +1,17 @@
 # @package _global_
-# The detector at CPU scale: 256x192 input, a 6-block 192-wide ViT/16 trained from scratch,
-# a 3-layer DETR decoder with 30 queries whose reference boxes are the top-30 encoder proposals
-# (two-stage query selection: image-dependent from the first step).
+# The detector at CPU scale: 384x288 input, a 6-block 192-wide ViT/16 trained from scratch
+# beside a conv spatial prior (stride 8, 4 residual blocks) whose fine level gives dense
+# proposals (every token in a box's centre learns it); the top 50 of each class are the
+# references of a 3-layer DETR decoder with IoU-aware (varifocal) scores.
 #   vitacman-train experiment=detector_smoke datamodule.dataset=<a vitacman-build root>
+# (render the dataset at 512x384: see the README's detector section)
 defaults:
   - override /model: detector
   - override /datamodule: coco
 
 model:
   net:
-    image_size: [256, 192]
+    image_size: [384, 288]
     backbone:
       size: null
       embed_dim: 192
@@ -22,18 +24,25 @@ model:
       enc_layers: 1
       dec_layers: 3
       ffn_dim: 512
-      num_queries: 30
+      num_queries: 100
       query_selection: true
+      select_per_class: true
+      spatial_prior: true
+      prior_width: 64
+      prior_blocks: 4
+  loss:
+    proposal_assignment: dense
+    class_loss: varifocal
   optim:
-    lr: 3.0e-4
+    lr: 1.0e-3
     weight_decay: 1.0e-4
     scheduler: cosine
     warmup_steps: 50
 datamodule:
   batch_size: 8
-  num_workers: 2
+  num_workers: 1              # one loader process: two starved the two training threads
 trainer:
-  max_epochs: 12
+  max_epochs: 15
   gradient_clip_val: 0.1
   log_every_n_steps: 10
 checkpoint:

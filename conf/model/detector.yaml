@@ -31,6 +31,7 @@ net:
     box_refine: true            # iterative box refinement (the convergence aid); false: fixed anchors
     query_selection: false      # two-stage: top-num_queries encoder proposals are the references
     proposal_size: 0.1          # proposals' anchor: the patch cell centre, this wide and high
+    select_per_class: false     # query selection: the top num_queries/2 of each class
     spatial_prior: false        # conv stem at half the patch stride: proposals on the fine level
     prior_width: 64             # the stem's widest conv channels
     prior_blocks: 0             # residual 3x3 blocks at the stem's last stride (receptive field)

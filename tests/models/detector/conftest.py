@@ -15,7 +15,7 @@ TINY_NET = {
     "backbone": {"size": None, "embed_dim": 64, "depth": 2, "num_heads": 2, "patch_size": 16,
                  "n_storage_tokens": 2, "layerscale_init": 0.1, "position": "rope"},
     "head": {"d_model": 64, "nhead": 2, "enc_layers": 1, "dec_layers": 2, "ffn_dim": 128,
-             "num_queries": 10},
+             "num_queries": 30},
     "postprocess": {"score_threshold": 0.3, "nms_iou": 0.7, "top_k": 20, "max_detections": 10},
 }
 

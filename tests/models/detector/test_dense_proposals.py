@@ -96,3 +96,18 @@ def test_dense_proposal_loss_has_many_positives_and_trains_the_proposal_heads():
         SetCriterion(proposal_assignment="nearest")
     with pytest.raises(ValueError, match="class_loss"):
         SetCriterion(class_loss="softmax")
+
+
+def test_per_class_selection_takes_the_best_tokens_of_each_class():
+    torch.manual_seed(0)
+    net = DETRHead(16, 2, select_per_class=True, **{**HEAD, "num_queries": 4})
+    with torch.no_grad():
+        net.enc_class_head.weight.normal_(0, 1.0)
+    out = net(torch.randn(2, 3, 4, 16))
+    logits = out["enc_logits"].detach()
+    for b in range(2):
+        for c in range(2):
+            best = set(logits[b, :, c].topk(2).indices.tolist())
+            assert set(out["enc_topk"][b, 2 * c:2 * c + 2].tolist()) == best
+    with pytest.raises(ValueError, match="divisible"):
+        DETRHead(16, 2, select_per_class=True, **{**HEAD, "num_queries": 5})

@@ -22,7 +22,7 @@ def tiny_train_config(dataset, run_dir, epochs: int):
         "logger=none", f"trainer.max_epochs={epochs}", "+trainer.enable_progress_bar=false",
         "+trainer.enable_model_summary=false", "+trainer.num_sanity_val_steps=0",
         "trainer.check_val_every_n_epoch=50", "datamodule.batch_size=6",
-        "datamodule.num_workers=0", "model.optim.lr=3e-3", "model.optim.warmup_steps=10",
+        "datamodule.num_workers=0", "model.optim.lr=1e-3", "model.optim.warmup_steps=10",
         "datamodule.augment.crop_scale=[1.0,1.0]", "datamodule.augment.hflip=0.0"])
     cfg.model.net = OmegaConf.merge(cfg.model.net, TINY_NET)
     return cfg
@@ -43,10 +43,12 @@ def test_tiny_detector_overfits_to_high_map(overfit, tmp_path):
     summary = run_eval(cfg, tmp_path)
     assert "boxes, all" in summary
     boxes = json.loads((tmp_path / "results.json").read_text())["bbox"]
-    # with query selection (detector_smoke's) measured 0.76-0.89 over seeds 0-3 (holdable AP50
-    # 0.57-1.0: 6-px handles, 16-px patches); without it 0.55-0.61, below this floor
-    assert boxes["all"]["mAP"] >= 0.65
-    assert boxes["movable"]["AP50"] >= 0.95 and boxes["holdable"]["AP50"] >= 0.25
+    # detector_smoke's head (spatial prior, dense proposals, per-class selection, varifocal)
+    # measured 0.89 (seed 0; handle AP50 1.0); with the top 30 by max score instead of per
+    # class 0.68 (handle AP50 0.45: door tokens crowd the handles out); with the earlier
+    # Hungarian proposals at 16-px patches 0.76-0.89 over seeds 0-3
+    assert boxes["all"]["mAP"] >= 0.7
+    assert boxes["movable"]["AP50"] >= 0.95 and boxes["holdable"]["AP50"] >= 0.6
 
 
 def test_checkpoints_reload_and_predict_the_same(overfit):

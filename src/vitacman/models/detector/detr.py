@@ -13,7 +13,8 @@ convergence aid) the references are image-dependent from the first step: every e
 predicts class logits and a proposal box, sigmoid(delta + logit(anchor)), the anchor being its
 patch cell's centre with the fixed size `proposal_size` (normalised); the `num_queries` tokens
 of highest class score give the decoder's initial references (gradient-detached), while the
-content queries stay learned. The proposals are returned for their own loss (Hungarian-matched
+content queries stay learned; with `select_per_class` the `num_queries / C` best of each class
+(many tokens of a large door would otherwise crowd out the one or two of its handle). The proposals are returned for their own loss (Hungarian-matched
 or dense, see `losses.SetCriterion`).
 
 With `spatial_prior` (ViT-Adapter's spatial prior module, one level) a small conv stem on the
@@ -166,7 +167,8 @@ class DETRHead(nn.Module):
                  enc_layers: int = 1, dec_layers: int = 6, ffn_dim: int = 1024,
                  num_queries: int = 100, dropout: float = 0.0, box_refine: bool = True,
                  query_selection: bool = False, proposal_size: float = 0.1,
-                 spatial_prior: bool = False, prior_width: int = 64, prior_blocks: int = 0,
+                 select_per_class: bool = False, spatial_prior: bool = False,
+                 prior_width: int = 64, prior_blocks: int = 0,
                  patch_size: int = 16,
                  prior_prob: float = 0.01):
         super().__init__()
@@ -174,6 +176,10 @@ class DETRHead(nn.Module):
             raise ValueError(f"head proposal_size {proposal_size} is not in (0, 1)")
         self.d_model, self.box_refine = d_model, box_refine
         self.num_queries, self.query_selection = num_queries, query_selection
+        if select_per_class and num_queries % num_classes:
+            raise ValueError(f"select_per_class needs num_queries ({num_queries}) divisible by "
+                             f"the {num_classes} classes")
+        self.select_per_class = select_per_class
         self.proposal_size = float(proposal_size)
         self.input_proj = nn.Sequential(nn.Linear(in_dim, d_model), nn.LayerNorm(d_model))
         self.encoder = nn.ModuleList(EncoderLayer(d_model, nhead, ffn_dim, dropout)
@@ -263,6 +269,10 @@ class DETRHead(nn.Module):
         anchors = cell_anchors(h, w, self.proposal_size, memory.device).to(memory.dtype)
         enc_logits = self.enc_class_head(x)
         enc_boxes = (self.enc_box_head(x) + inverse_sigmoid(anchors)).sigmoid()
-        topk = enc_logits.max(-1).values.topk(self.num_queries, dim=1).indices
+        if self.select_per_class:
+            per_class = enc_logits.topk(self.num_queries // enc_logits.shape[-1], dim=1).indices
+            topk = per_class.transpose(1, 2).flatten(1)                 # class by class
+        else:
+            topk = enc_logits.max(-1).values.topk(self.num_queries, dim=1).indices
         return {"enc_logits": enc_logits, "enc_boxes": enc_boxes, "enc_topk": topk,
                 "enc_cells": cell_boxes(h, w, memory.device).to(memory.dtype)}
