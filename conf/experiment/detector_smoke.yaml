@@ -1,17 +1,16 @@
 # @package _global_
-# The detector at CPU scale: 384x288 input, a 6-block 192-wide ViT/16 trained from scratch
+# The detector at CPU scale: 256x192 input, a 6-block 192-wide ViT/16 trained from scratch
 # beside a conv spatial prior (stride 8, 4 residual blocks) whose fine level gives dense
-# proposals (every token in a box's centre learns it); the top 50 of each class are the
-# references of a 3-layer DETR decoder with IoU-aware (varifocal) scores.
+# proposals (every token in a box's centre learns it); the top 50 are the references of a
+# 3-layer DETR decoder with IoU-aware (varifocal) scores. 8 epochs: ~14 min on 2 cores.
 #   vitacman-train experiment=detector_smoke datamodule.dataset=<a vitacman-build root>
-# (render the dataset at 512x384: see the README's detector section)
 defaults:
   - override /model: detector
   - override /datamodule: coco
 
 model:
   net:
-    image_size: [384, 288]
+    image_size: [256, 192]
     backbone:
       size: null
       embed_dim: 192
@@ -24,9 +23,8 @@ model:
       enc_layers: 1
       dec_layers: 3
       ffn_dim: 512
-      num_queries: 100
+      num_queries: 50
       query_selection: true
-      select_per_class: true
       spatial_prior: true
       prior_width: 64
       prior_blocks: 4
@@ -42,7 +40,7 @@ datamodule:
   batch_size: 8
   num_workers: 1              # one loader process: two starved the two training threads
 trainer:
-  max_epochs: 15
+  max_epochs: 8
   gradient_clip_val: 0.1
   log_every_n_steps: 10
 checkpoint:

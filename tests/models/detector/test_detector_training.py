@@ -23,7 +23,8 @@ def tiny_train_config(dataset, run_dir, epochs: int):
         "+trainer.enable_model_summary=false", "+trainer.num_sanity_val_steps=0",
         "trainer.check_val_every_n_epoch=50", "datamodule.batch_size=6",
         "datamodule.num_workers=0", "model.optim.lr=1e-3", "model.optim.warmup_steps=10",
-        "datamodule.augment.crop_scale=[1.0,1.0]", "datamodule.augment.hflip=0.0"])
+        "datamodule.augment.crop_scale=[1.0,1.0]", "datamodule.augment.hflip=0.0",
+        "model.net.head.select_per_class=true"])
     cfg.model.net = OmegaConf.merge(cfg.model.net, TINY_NET)
     return cfg
 
@@ -43,9 +44,9 @@ def test_tiny_detector_overfits_to_high_map(overfit, tmp_path):
     summary = run_eval(cfg, tmp_path)
     assert "boxes, all" in summary
     boxes = json.loads((tmp_path / "results.json").read_text())["bbox"]
-    # detector_smoke's head (spatial prior, dense proposals, per-class selection, varifocal)
-    # measured 0.89 (seed 0; handle AP50 1.0); with the top 30 by max score instead of per
-    # class 0.68 (handle AP50 0.45: door tokens crowd the handles out); with the earlier
+    # detector_smoke's head (spatial prior, dense proposals, varifocal) with per-class
+    # selection measured 0.89 (seed 0; handle AP50 1.0); with the top 30 by max score instead
+    # 0.68 (handle AP50 0.45: door tokens crowd the handles out); with the earlier
     # Hungarian proposals at 16-px patches 0.76-0.89 over seeds 0-3
     assert boxes["all"]["mAP"] >= 0.7
     assert boxes["movable"]["AP50"] >= 0.95 and boxes["holdable"]["AP50"] >= 0.6
