@@ -14,8 +14,9 @@ predicts class logits and a proposal box, sigmoid(delta + logit(anchor)), the an
 patch cell's centre with the fixed size `proposal_size` (normalised); the `num_queries` tokens
 of highest class score give the decoder's initial references (gradient-detached), while the
 content queries stay learned; with `select_per_class` the `num_queries / C` best of each class
-(many tokens of a large door would otherwise crowd out the one or two of its handle). The proposals are returned for their own loss (Hungarian-matched
-or dense, see `losses.SetCriterion`).
+(many tokens of a large door would otherwise crowd out the one or two of its handle). The
+proposals are returned for their own loss (Hungarian-matched or dense, see
+`losses.SetCriterion`).
 
 With `spatial_prior` (ViT-Adapter's spatial prior module, one level) a small conv stem on the
 image adds features at half the patch stride, fused with the 2x-upsampled encoder memory: the
