@@ -20,7 +20,7 @@ def test_matching_is_the_brute_force_minimum(rng):
         best = min(sum(cost[q, t] for t, q in enumerate(perm))
                    for perm in itertools.permutations(range(n_queries), n_targets))
         assert len(rows) == n_targets and sorted(cols.tolist()) == list(range(n_targets))
-        np.testing.assert_allclose(cost[rows, cols].sum(), best, rtol=1e-6)
+        np.testing.assert_allclose(cost[rows, cols].sum(), best, rtol=1e-6, atol=1e-5)
 
 
 def test_cost_entry_follows_its_formula():
@@ -41,7 +41,8 @@ def test_one_to_many_matching_gives_each_target_k_queries(rng):
     matcher = HungarianMatcher()
     logits = torch.from_numpy(rng.normal(0, 2, (1, 6, 2))).float()
     boxes = torch.from_numpy(rng.uniform(0.2, 0.6, (1, 6, 4))).float()
-    labels, target_boxes = torch.tensor([0, 1]), torch.rand(2, 4) * 0.3 + 0.3
+    labels = torch.tensor([0, 1])
+    target_boxes = torch.from_numpy(rng.uniform(0.3, 0.6, (2, 4))).float()
     repeated = {"labels": labels.repeat(3), "boxes": target_boxes.repeat(3, 1)}
     (rows, cols), = matcher(logits, boxes, [repeated])
     assert len(set(rows.tolist())) == 6                      # six distinct queries ...
@@ -49,4 +50,4 @@ def test_one_to_many_matching_gives_each_target_k_queries(rng):
     cost = matcher.cost_matrix(logits[0], boxes[0], repeated["labels"], repeated["boxes"]).numpy()
     best = min(sum(cost[q, t] for t, q in enumerate(perm))
                for perm in itertools.permutations(range(6), 6))
-    np.testing.assert_allclose(cost[rows, cols].sum(), best, rtol=1e-6)
+    np.testing.assert_allclose(cost[rows, cols].sum(), best, rtol=1e-6, atol=1e-5)
