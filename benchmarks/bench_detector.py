@@ -1,5 +1,5 @@
-"""Benchmark: the part detector on this machine, CPU scale (experiment=detector_smoke: 384x288,
-6-block 192-wide ViT/16 beside a conv spatial prior, dense proposals, 3 decoder layers, 100
+"""Benchmark: the part detector on this machine, CPU scale (experiment=detector_smoke: 256x192,
+6-block 192-wide ViT/16 beside a conv spatial prior, dense proposals, 3 decoder layers, 50
 queries) vs the paper's model (model=detector: ViT-S/16 at 512x384, 6 decoder layers).
 
 Prints inference milliseconds per image (batch 1, median of repeats, including

@@ -9,6 +9,7 @@ from vitacman.models.detector.box_ops import (
     box_iou,
     cxcywh_to_xyxy,
     generalized_box_iou,
+    matched_box_iou,
     xyxy_to_cxcywh,
 )
 
@@ -21,6 +22,14 @@ def test_giou_matches_the_hand_computed_value():
     expected = torch.tensor([[-5 / 63, -0.5, 1.0]])
     torch.testing.assert_close(generalized_box_iou(a, b), expected)
     torch.testing.assert_close(box_iou(a, b)[0], torch.tensor([[1 / 7, 0.0, 1.0]]))
+
+
+def test_matched_iou_is_the_diagonal_of_the_pairwise(rng):
+    a = cxcywh_to_xyxy(torch.from_numpy(rng.uniform(0.1, 0.6, (30, 4))).float())
+    b = cxcywh_to_xyxy(torch.from_numpy(rng.uniform(0.1, 0.6, (30, 4))).float())
+    iou, giou = matched_box_iou(a, b)
+    torch.testing.assert_close(iou, box_iou(a, b)[0].diagonal())
+    torch.testing.assert_close(giou, generalized_box_iou(a, b).diagonal())
 
 
 def test_box_format_round_trip(rng):

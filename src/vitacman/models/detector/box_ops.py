@@ -1,5 +1,5 @@
-"""Box geometry in plain torch (no torchvision): conversions, pairwise IoU / generalised IoU,
-greedy class-aware NMS.
+"""Box geometry in plain torch (no torchvision): conversions, pairwise and matched IoU /
+generalised IoU, greedy class-aware NMS.
 
 Formats: ``xyxy`` = (x0, y0, x1, y1) and ``cxcywh`` = (centre x, centre y, width, height), in
 any one unit (pixels, or image-normalised [0, 1] with x right and y down). Boxes are (..., 4).
@@ -26,25 +26,36 @@ def box_area(boxes_xyxy: torch.Tensor) -> torch.Tensor:
     return wh[..., 0] * wh[..., 1]
 
 
+def _overlaps(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """IoU, union and generalised IoU of broadcastable xyxy boxes a (..., 4) and b (..., 4)."""
+    lo, hi = torch.maximum(a[..., :2], b[..., :2]), torch.minimum(a[..., 2:], b[..., 2:])
+    wh = (hi - lo).clamp(min=0)
+    inter = wh[..., 0] * wh[..., 1]
+    union = box_area(a) + box_area(b) - inter
+    iou = inter / union.clamp(min=1e-12)
+    lo, hi = torch.minimum(a[..., :2], b[..., :2]), torch.maximum(a[..., 2:], b[..., 2:])
+    wh = (hi - lo).clamp(min=0)
+    enclosing = (wh[..., 0] * wh[..., 1]).clamp(min=1e-12)
+    return iou, union, iou - (enclosing - union) / enclosing
+
+
 def box_iou(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Pairwise IoU (N, M) and union (N, M) of xyxy boxes a (N, 4) and b (M, 4)."""
-    lt = torch.maximum(a[:, None, :2], b[None, :, :2])
-    rb = torch.minimum(a[:, None, 2:], b[None, :, 2:])
-    wh = (rb - lt).clamp(min=0)
-    inter = wh[..., 0] * wh[..., 1]
-    union = box_area(a)[:, None] + box_area(b)[None, :] - inter
-    return inter / union.clamp(min=1e-12), union
+    iou, union, _ = _overlaps(a[:, None], b[None])
+    return iou, union
 
 
 def generalized_box_iou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Pairwise generalised IoU (N, M) of xyxy boxes: IoU - (C - U) / C, C the area of the
     smallest box enclosing both (Rezatofighi et al. 2019); in [-1, 1]."""
-    iou, union = box_iou(a, b)
-    lt = torch.minimum(a[:, None, :2], b[None, :, :2])
-    rb = torch.maximum(a[:, None, 2:], b[None, :, 2:])
-    wh = (rb - lt).clamp(min=0)
-    enclosing = (wh[..., 0] * wh[..., 1]).clamp(min=1e-12)
-    return iou - (enclosing - union) / enclosing
+    return _overlaps(a[:, None], b[None])[2]
+
+
+def matched_box_iou(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """IoU (N,) and generalised IoU (N,) of the matched pairs of xyxy boxes a[i], b[i]
+    (N, 4) each: the diagonals of `box_iou` and `generalized_box_iou` without the N x N work."""
+    iou, _, giou = _overlaps(a, b)
+    return iou, giou
 
 
 def batched_nms(boxes_xyxy: torch.Tensor, scores: torch.Tensor, labels: torch.Tensor,

@@ -30,7 +30,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from vitacman.models.detector.box_ops import box_iou, cxcywh_to_xyxy, generalized_box_iou
+from vitacman.models.detector.box_ops import cxcywh_to_xyxy, matched_box_iou
 from vitacman.models.detector.matcher import HungarianMatcher
 
 
@@ -126,11 +126,10 @@ class SetCriterion:
         matched = torch.cat([t["boxes"][j] for t, (_, j) in zip(targets, indices, strict=True)])
         onehot = torch.zeros_like(logits)
         onehot[batch, query, labels] = 1.0
-        pred_xyxy, matched_xyxy = cxcywh_to_xyxy(boxes[batch, query]), cxcywh_to_xyxy(matched)
-        giou = generalized_box_iou(pred_xyxy, matched_xyxy).diagonal()
+        iou, giou = matched_box_iou(cxcywh_to_xyxy(boxes[batch, query]), cxcywh_to_xyxy(matched))
         if class_loss == "varifocal":
             quality = torch.zeros_like(logits)
-            quality[batch, query, labels] = box_iou(pred_xyxy, matched_xyxy)[0].diagonal().detach()
+            quality[batch, query, labels] = iou.detach()
             class_term = varifocal_loss(logits, onehot, quality, self.varifocal_alpha, self.gamma)
         else:
             class_term = sigmoid_focal_loss(logits, onehot, self.alpha, self.gamma)
