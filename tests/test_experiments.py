@@ -28,6 +28,7 @@ EXPERIMENTS = {
     "flownet_smoke": ("train", FLOW),
     "flownet_paper": ("train", FLOW),
     "detector_smoke": ("train", DETECTOR),
+    "detector_cpu": ("train", DETECTOR),
     "detector_paper": ("train", DETECTOR),
     "table_direction": ("eval", ["eval.progress=false"]),
     "table_direction_paper": ("eval", ["eval.progress=false"]),
