@@ -3,7 +3,7 @@
 # three times the training objects (det60: 48 procedural objects per training category, 12
 # views each, 256x192), a cosine schedule over 18 epochs cut at 65 minutes of training.
 # With det20 (16 objects per category) the same model overfits: its val loss rises after
-# ~18 epochs while the training loss keeps falling. The README's detector table has the figures.
+# ~20 epochs while the training loss keeps falling. The README's detector table has the figures.
 #   vitacman-assets assets.per_category=60 assets.output_dir=data/assets/procedural/det60_seed_0
 #   vitacman-build dataset=small dataset.name=det60 dataset.root=data/datasets/det60_procedural_seed0 \
 #       dataset.assets_index=data/assets/procedural/det60_seed_0/index.json dataset.joint_mode=uniform \
