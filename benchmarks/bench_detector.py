@@ -24,7 +24,8 @@ from vitacman.models.detector.losses import SetCriterion
 from vitacman.models.detector.net import build_detector
 from vitacman.models.detector.predictor import Detector
 
-SIZES = {"smoke": ["experiment=detector_smoke"], "paper": ["model=detector"]}
+SIZES = {"smoke": ["experiment=detector_smoke"], "hires": ["experiment=detector_hires"],
+         "paper": ["model=detector"]}
 
 
 def model_config(size: str) -> dict:

@@ -5,7 +5,8 @@
 name: detector
 kind: detector
 net:
-  image_size: [512, 384]        # network input (W, H); multiples of the patch size
+  image_size: [512, 384]        # network input (W, H)
+  backbone_image_size: null     # the ViT's input (W, H), multiples of the patch size; null: image_size
   backbone:
     size: small                 # small | base | large: (embed_dim, depth, heads) of vit.SIZES
     patch_size: 16
@@ -35,6 +36,7 @@ net:
     spatial_prior: false        # conv stem at half the patch stride: proposals on the fine level
     prior_width: 64             # the stem's widest conv channels
     prior_blocks: 0             # residual 3x3 blocks at the stem's last stride (receptive field)
+    prior_stride: null          # the fine level's stride in input pixels; null: half the patch's
   postprocess:                  # Detector.predict: top-k (query, class), threshold, class-wise NMS
     score_threshold: 0.3
     nms_iou: 0.7

@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
+from tests.models.detector.conftest import TINY_NET
 
 from vitacman.models.detector.detr import DETRHead, SpatialPrior, cell_boxes
 from vitacman.models.detector.losses import SetCriterion, dense_assignment, varifocal_loss
+from vitacman.models.detector.net import build_detector
 
 HEAD = {"d_model": 32, "nhead": 2, "enc_layers": 1, "dec_layers": 2, "ffn_dim": 64,
         "num_queries": 5, "query_selection": True}
@@ -61,18 +63,44 @@ def test_varifocal_scores_rise_with_the_fit():
 
 def test_spatial_prior_gives_a_fine_grid_and_the_proposals_use_it():
     for blocks in (0, 2):
-        prior = SpatialPrior(32, patch_size=16, width=16, blocks=blocks)
-        fine = prior(torch.randn(2, 3, 32, 48), torch.randn(2, 6, 32), 2, 3)
-        assert fine.shape == (2, 24, 32)
+        prior = SpatialPrior(32, stride=8, width=16, blocks=blocks)
+        fine, fh, fw = prior(torch.randn(2, 3, 32, 48), torch.randn(2, 6, 32), 2, 3)
+        assert fine.shape == (2, 24, 32) and (fh, fw) == (4, 6)
     torch.manual_seed(0)
-    net = DETRHead(16, 2, spatial_prior=True, prior_width=16, patch_size=16, **HEAD)
+    net = DETRHead(16, 2, spatial_prior=True, prior_width=16, prior_stride=8, **HEAD)
     out = net(torch.randn(2, 2, 3, 16), torch.randn(2, 3, 32, 48))
     assert out["enc_logits"].shape == (2, 24, 2) and out["enc_cells"].shape == (24, 4)
     assert out["logits"].shape == (2, 2, 5, 2)
     with pytest.raises(ValueError, match="needs the images"):
         net(torch.randn(2, 2, 3, 16))
-    with pytest.raises(ValueError, match="power-of-two"):
-        SpatialPrior(32, patch_size=14)
+    with pytest.raises(ValueError, match="not a multiple of its stride"):
+        net(torch.randn(2, 2, 3, 16), torch.randn(2, 3, 36, 48))
+    for stride in (14, 2, 0):
+        with pytest.raises(ValueError, match="power-of-two"):
+            SpatialPrior(32, stride=stride)
+
+
+def test_a_backbone_on_a_downsampled_image_keeps_the_prior_at_full_resolution():
+    """backbone_image_size half of image_size: the ViT's token grid halves, the fine level
+    keeps its stride in input pixels (4x the tokens per side: 8 px cells of 32 px tokens)."""
+    net_cfg = {**TINY_NET, "image_size": [256, 192], "backbone_image_size": [128, 96],
+               "head": {**TINY_NET["head"], "query_selection": True, "spatial_prior": True,
+                        "prior_width": 16, "prior_stride": 8}}
+    net = build_detector(net_cfg)
+    images = torch.rand(2, 3, 192, 256, requires_grad=True)
+    out = net(images)
+    assert out["enc_logits"].shape == (2, 24 * 32, 2)
+    np.testing.assert_allclose(out["enc_cells"][0, 2:].numpy(), [1 / 32, 1 / 24], rtol=1e-6)
+    tokens = net.backbone(torch.rand(1, 3, 96, 128))
+    assert tokens.shape[1:3] == (6, 8)
+    out["enc_logits"].sum().backward()                   # through the antialiased resize too
+    assert images.grad.abs().sum() > 0
+    default = build_detector({**net_cfg, "head": {**net_cfg["head"], "prior_stride": None}})
+    assert default.head.spatial_prior.stride == 16       # half a 32-pixel token
+    with pytest.raises(ValueError, match="one integer multiple"):
+        build_detector({**net_cfg, "backbone_image_size": [128, 64]})
+    with pytest.raises(ValueError, match="backbone_image_size 120x96 is not a multiple"):
+        build_detector({**net_cfg, "backbone_image_size": [120, 96]})
 
 
 def test_dense_proposal_loss_has_many_positives_and_trains_the_proposal_heads():

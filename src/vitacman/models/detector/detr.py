@@ -19,9 +19,10 @@ proposals are returned for their own loss (Hungarian-matched or dense, see
 `losses.SetCriterion`).
 
 With `spatial_prior` (ViT-Adapter's spatial prior module, one level) a small conv stem on the
-image adds features at half the patch stride, fused with the 2x-upsampled encoder memory: the
-proposals come from this fine level (a 16-pixel patch is wider than most handles) and the
-decoder attends to both levels (each with its own level embedding).
+image adds features at `prior_stride` pixels (half the patch stride by default; finer when the
+backbone sees a downsampled image), fused with the upsampled encoder memory: the proposals come
+from this fine level (a 16-pixel patch is wider than most handles) and the decoder attends to
+both levels (each with its own level embedding).
 """
 
 from __future__ import annotations
@@ -128,17 +129,17 @@ class ResidualBlock(nn.Module):
 
 
 class SpatialPrior(nn.Module):
-    """Fine features at half the patch stride: a conv stem on the (normalised) images
-    (B, 3, H, W), `blocks` residual blocks deep at its last stride, plus the bilinearly
-    2x-upsampled memory (B, h*w, d) of the (h, w) patch grid, mixed by a 3x3 conv ->
-    (B, 2h*2w, d), row-major."""
+    """Fine features at `stride` pixels: a conv stem on the (normalised) images (B, 3, H, W),
+    `blocks` residual blocks deep at its last stride, plus the bilinearly upsampled memory
+    (B, h*w, d) of the (h, w) patch grid, mixed by a 3x3 conv -> (B, fh*fw, d) row-major and
+    the fine grid (fh, fw) = (H, W) / stride."""
 
-    def __init__(self, d_model: int, patch_size: int, width: int = 64, blocks: int = 0):
+    def __init__(self, d_model: int, stride: int, width: int = 64, blocks: int = 0):
         super().__init__()
-        n_down = int(math.log2(patch_size)) - 1
-        if patch_size < 4 or 2 ** (n_down + 1) != patch_size:
-            raise ValueError(f"spatial_prior needs a power-of-two patch size >= 4, got "
-                             f"{patch_size}")
+        n_down = int(math.log2(stride)) if stride > 0 else 0
+        if stride < 4 or 2 ** n_down != stride:
+            raise ValueError(f"spatial_prior needs a power-of-two stride >= 4, got {stride}")
+        self.stride = stride
         chans = [3] + [max(width // 2 ** (n_down - 1 - i), 8) for i in range(n_down)]
         downs = (conv_block(a, b, 2) for a, b in zip(chans[:-1], chans[1:], strict=True))
         self.stem = nn.Sequential(*downs, *(ResidualBlock(chans[-1]) for _ in range(blocks)),
@@ -147,12 +148,16 @@ class SpatialPrior(nn.Module):
         self.norm = nn.LayerNorm(d_model)
 
     def forward(self, images: torch.Tensor, memory: torch.Tensor, h: int,
-                w: int) -> torch.Tensor:
+                w: int) -> tuple[torch.Tensor, int, int]:
+        if images.shape[-2] % self.stride or images.shape[-1] % self.stride:
+            raise ValueError(f"spatial_prior: image {images.shape[-1]}x{images.shape[-2]} is "
+                             f"not a multiple of its stride {self.stride}")
         coarse = memory.transpose(1, 2).reshape(memory.shape[0], -1, h, w)
-        fine = self.stem(images) + nn.functional.interpolate(
-            coarse, size=(2 * h, 2 * w), mode="bilinear", align_corners=False)
+        fine = self.stem(images)
+        fine = fine + nn.functional.interpolate(coarse, size=fine.shape[-2:], mode="bilinear",
+                                                align_corners=False)
         fine = fine + self.mix(fine)
-        return self.norm(fine.flatten(2).transpose(1, 2))
+        return self.norm(fine.flatten(2).transpose(1, 2)), *fine.shape[-2:]
 
 
 class DETRHead(nn.Module):
@@ -160,17 +165,16 @@ class DETRHead(nn.Module):
     (L, B, Q, C), "boxes": (L, B, Q, 4) normalised cxcywh, "references": (B, Q, 4) the first
     layer's reference boxes}, L = decoder layers (the last is the prediction). With
     `query_selection` also the encoder proposals of the finest level's N tokens (N = h*w, or
-    2h*2w with `spatial_prior`): "enc_logits" (B, N, C), "enc_boxes" (B, N, 4), "enc_cells"
-    (N, 4) the tokens' grid cells (cxcywh) and "enc_topk" (B, Q), the indices of the tokens
-    whose proposals became the references."""
+    (H/prior_stride)*(W/prior_stride) with `spatial_prior`, H x W the images'): "enc_logits"
+    (B, N, C), "enc_boxes" (B, N, 4), "enc_cells" (N, 4) the tokens' grid cells (cxcywh) and
+    "enc_topk" (B, Q), the indices of the tokens whose proposals became the references."""
 
     def __init__(self, in_dim: int, num_classes: int = 2, d_model: int = 256, nhead: int = 8,
                  enc_layers: int = 1, dec_layers: int = 6, ffn_dim: int = 1024,
                  num_queries: int = 100, dropout: float = 0.0, box_refine: bool = True,
                  query_selection: bool = False, proposal_size: float = 0.1,
                  select_per_class: bool = False, spatial_prior: bool = False,
-                 prior_width: int = 64, prior_blocks: int = 0,
-                 patch_size: int = 16,
+                 prior_width: int = 64, prior_blocks: int = 0, prior_stride: int = 8,
                  prior_prob: float = 0.01):
         super().__init__()
         if not 0 < proposal_size < 1:
@@ -188,7 +192,7 @@ class DETRHead(nn.Module):
         self.decoder = nn.ModuleList(DecoderLayer(d_model, nhead, ffn_dim, dropout)
                                      for _ in range(dec_layers))
         self.query_content = nn.Embedding(num_queries, d_model)
-        self.spatial_prior = (SpatialPrior(d_model, patch_size, prior_width, prior_blocks)
+        self.spatial_prior = (SpatialPrior(d_model, prior_stride, prior_width, prior_blocks)
                               if spatial_prior else None)
         self.level_embed = nn.Embedding(2, d_model) if spatial_prior else None
         if query_selection:
@@ -232,9 +236,8 @@ class DETRHead(nn.Module):
         if self.spatial_prior is not None:
             if images is None:
                 raise ValueError("a head with spatial_prior needs the images")
-            fine = self.spatial_prior(images, memory, h, w)
-            finest = (fine, 2 * h, 2 * w)
-            fine_pos = grid_position(2 * h, 2 * w, self.d_model, tokens.device).to(fine.dtype)
+            finest = fine, fh, fw = self.spatial_prior(images, memory, h, w)
+            fine_pos = grid_position(fh, fw, self.d_model, tokens.device).to(fine.dtype)
             levels = self.level_embed.weight.to(fine.dtype)
             memory = torch.cat([memory, fine], 1)
             memory_pos = torch.cat([memory_pos + levels[0], fine_pos[None] + levels[1]], 1)
