@@ -19,6 +19,8 @@ TRAIN = ["trainer=cpu", "trainer.precision=32-true", "trainer.max_epochs=1",
          "logger=none", "datamodule.batch_size=2", "datamodule.num_workers=0"]
 FLOW = ["datamodule.num_points=256", "model.metrics.angle_samples=2"]
 DETECTOR = ["model.net.image_size=[64,48]", "model.net.head.num_queries=10"]
+DETECTOR_HIRES = ["model.net.image_size=[128,96]", "model.net.backbone_image_size=[64,48]",
+                  "model.net.head.num_queries=10"]
 ROLLOUT = ["eval.max_parts=1", "eval.controllers=[tacman]", "eval.oracle_rotated_deg=[]",
            "eval.control.max_steps=20", "eval.gif.enabled=false", "eval.progress=false",
            "eval.render.width=320", "eval.render.height=240"]
@@ -29,6 +31,7 @@ EXPERIMENTS = {
     "flownet_paper": ("train", FLOW),
     "detector_smoke": ("train", DETECTOR),
     "detector_cpu": ("train", DETECTOR),
+    "detector_hires": ("train", DETECTOR_HIRES),
     "detector_paper": ("train", DETECTOR),
     "table_direction": ("eval", ["eval.progress=false"]),
     "table_direction_paper": ("eval", ["eval.progress=false"]),
