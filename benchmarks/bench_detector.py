@@ -1,11 +1,12 @@
 """Benchmark: the part detector on this machine, CPU scale (experiment=detector_smoke: 256x192,
 6-block 192-wide ViT/16 beside a conv spatial prior, dense proposals, 3 decoder layers, 50
-queries) vs the paper's model (model=detector: ViT-S/16 at 512x384, 6 decoder layers).
+queries), the same at 512x384 with the ViT on a 256x192 copy (experiment=detector_hires) and
+the paper's model (model=detector: ViT-S/16 at 512x384, 6 decoder layers).
 
 Prints inference milliseconds per image (batch 1, median of repeats, including
 post-processing), training images per second (forward + set loss with Hungarian matching +
 backward + AdamW on batches of `--batch` images with 4 boxes each), parameter counts, and the
-ratios paper/smoke measured in the same run.
+ratios hires/smoke and paper/smoke measured in the same run.
 
     python benchmarks/bench_detector.py [--batch 2] [--repeats 5] [--threads N]
 """
@@ -74,10 +75,12 @@ def main() -> None:
     for size, r in results.items():
         print(f"  {size:6s} {r['size']:>8s}  {r['params_M']:6.2f} M params  inference "
               f"{r['infer_ms']:8.1f} ms/image  training {r['train_img_s']:6.2f} images/s")
-    s, p = results["smoke"], results["paper"]
-    print(f"  paper/smoke: inference {p['infer_ms'] / s['infer_ms']:.1f}x, training throughput "
-          f"{p['train_img_s'] / s['train_img_s']:.2f}x, parameters "
-          f"{p['params_M'] / s['params_M']:.1f}x")
+    s = results["smoke"]
+    for size in ("hires", "paper"):
+        r = results[size]
+        print(f"  {size}/smoke: inference {r['infer_ms'] / s['infer_ms']:.1f}x, training "
+              f"throughput {r['train_img_s'] / s['train_img_s']:.2f}x, parameters "
+              f"{r['params_M'] / s['params_M']:.1f}x")
 
 
 if __name__ == "__main__":
