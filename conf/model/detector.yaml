@@ -33,10 +33,10 @@ net:
     query_selection: false      # two-stage: top-num_queries encoder proposals are the references
     proposal_size: 0.1          # proposals' anchor: the patch cell centre, this wide and high
     select_per_class: false     # query selection: the top num_queries/2 of each class
-    spatial_prior: false        # conv stem at half the patch stride: proposals on the fine level
+    spatial_prior: false        # conv stem at prior_stride: proposals on the fine level
     prior_width: 64             # the stem's widest conv channels
     prior_blocks: 0             # residual 3x3 blocks at the stem's last stride (receptive field)
-    prior_stride: null          # the fine level's stride in input pixels; null: half the patch's
+    prior_stride: null          # the fine level's stride in input pixels; null: half the token's
   postprocess:                  # Detector.predict: top-k (query, class), threshold, class-wise NMS
     score_threshold: 0.3
     nms_iou: 0.7

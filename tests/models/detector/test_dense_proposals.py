@@ -95,6 +95,8 @@ def test_a_backbone_on_a_downsampled_image_keeps_the_prior_at_full_resolution():
     assert tokens.shape[1:3] == (6, 8)
     out["enc_logits"].sum().backward()                   # through the antialiased resize too
     assert images.grad.abs().sum() > 0
+    with pytest.raises(ValueError, match="the network takes 256x192"):
+        net(torch.rand(1, 3, 96, 128))
     default = build_detector({**net_cfg, "head": {**net_cfg["head"], "prior_stride": None}})
     assert default.head.spatial_prior.stride == 16       # half a 32-pixel token
     with pytest.raises(ValueError, match="one integer multiple"):

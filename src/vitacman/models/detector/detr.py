@@ -19,10 +19,10 @@ proposals are returned for their own loss (Hungarian-matched or dense, see
 `losses.SetCriterion`).
 
 With `spatial_prior` (ViT-Adapter's spatial prior module, one level) a small conv stem on the
-image adds features at `prior_stride` pixels (half the patch stride by default; finer when the
-backbone sees a downsampled image), fused with the upsampled encoder memory: the proposals come
-from this fine level (a 16-pixel patch is wider than most handles) and the decoder attends to
-both levels (each with its own level embedding).
+image adds features every `prior_stride` input pixels (`net.build_detector`'s default: half the
+token stride; set it finer when the backbone sees a downsampled image), fused with the
+upsampled encoder memory: the proposals come from this fine level (a 16-pixel patch is wider
+than most handles) and the decoder attends to both levels (each with its own level embedding).
 """
 
 from __future__ import annotations

@@ -46,7 +46,10 @@ class DetectorNet(nn.Module):
     def forward(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
         normalised = (images - self.mean) / self.std
         small = normalised
-        if self.backbone_image_size != (images.shape[-1], images.shape[-2]):
+        if self.backbone_image_size != self.image_size:
+            if (images.shape[-1], images.shape[-2]) != self.image_size:
+                raise ValueError(f"images are {images.shape[-1]}x{images.shape[-2]}, the "
+                                 f"network takes {self.image_size[0]}x{self.image_size[1]}")
             small = nn.functional.interpolate(normalised, size=self.backbone_image_size[::-1],
                                               mode="bilinear", antialias=True,
                                               align_corners=False)
