@@ -11,7 +11,7 @@ category id - 1) and boxes (L, B, Q, 4) in normalised cxcywh, the first layer's 
 Config (`model.net`): `image_size` [W, H]; `backbone_image_size` [W, H] or null; `backbone`
 (`size` small|base|large or explicit `embed_dim`, `depth`, `num_heads`, plus the `vit.ViT`
 arguments and `pretrained`: a local DINOv2/DINOv3 checkpoint or null); `head` (`detr.DETRHead`
-arguments; `prior_stride` null: half the patch stride in input pixels); `postprocess` (read by
+arguments; `prior_stride` null: half a token's stride in input pixels); `postprocess` (read by
 the predictor, ignored here).
 """
 
