@@ -87,13 +87,16 @@ def test_a_backbone_on_a_downsampled_image_keeps_the_prior_at_full_resolution():
                "head": {**TINY_NET["head"], "query_selection": True, "spatial_prior": True,
                         "prior_width": 16, "prior_stride": 8}}
     net = build_detector(net_cfg)
+    seen = []
+    net.backbone.register_forward_pre_hook(lambda _, args: seen.append(args[0].shape))
     images = torch.rand(2, 3, 192, 256, requires_grad=True)
     out = net(images)
+    assert seen == [(2, 3, 96, 128)]                     # the ViT got the downsampled copy
     assert out["enc_logits"].shape == (2, 24 * 32, 2)
     np.testing.assert_allclose(out["enc_cells"][0, 2:].numpy(), [1 / 32, 1 / 24], rtol=1e-6)
     tokens = net.backbone(torch.rand(1, 3, 96, 128))
     assert tokens.shape[1:3] == (6, 8)
-    out["enc_logits"].sum().backward()                   # through the antialiased resize too
+    out["enc_logits"].sum().backward()
     assert images.grad.abs().sum() > 0
     with pytest.raises(ValueError, match="the network takes 256x192"):
         net(torch.rand(1, 3, 96, 128))
