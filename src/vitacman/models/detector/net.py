@@ -82,13 +82,14 @@ def build_detector(net: Mapping) -> DetectorNet:
         name = "backbone_image_size" if net.get("backbone_image_size") else "image_size"
         raise ValueError(f"model.net.{name} {small_w}x{small_h} is not a multiple of the "
                          f"patch size {patch}")
-    if width % small_w or height % small_h or width // small_w != height // small_h:
+    scale = width // small_w                              # input pixels per backbone pixel
+    if width % small_w or height % small_h or scale != height // small_h:
         raise ValueError(f"model.net.image_size {width}x{height} is not one integer multiple "
                          f"of backbone_image_size {small_w}x{small_h}")
     if net["backbone"].get("pretrained"):
         load_pretrained_backbone(backbone, net["backbone"]["pretrained"])
     head_args = dict(net["head"])
     if head_args.get("prior_stride") is None:
-        head_args["prior_stride"] = patch * (width // small_w) // 2
+        head_args["prior_stride"] = patch * scale // 2
     head = DETRHead(backbone.embed_dim, NUM_CLASSES, **head_args)
     return DetectorNet(backbone, head, (width, height), (small_w, small_h))
