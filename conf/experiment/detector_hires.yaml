@@ -1,7 +1,7 @@
 # @package _global_
 # detector_cpu with the handles at twice the resolution: the 512x384 render goes to the conv
 # spatial prior (stride 8: 64x48 fine cells, most handles at least one cell wide) while the ViT
-# sees it downsampled to 256x192 (16x12 tokens: detector_cpu's ViT cost; a step costs ~2x
+# sees it downsampled to 256x192 (16x12 tokens: detector_cpu's ViT cost; a step costs ~1.5x
 # detector_cpu's, the prior and the decoder handling 4x the fine tokens). 5 epochs: ~1 h 40 min
 # on 2 cores (test mAP: the README's detector table). Data: det120 rendered at 512x384 (train
 # and val, 17 min), evaluated on det20 rendered at 512x384 (its test split):
