@@ -21,6 +21,7 @@ FLOW = ["datamodule.num_points=256", "model.metrics.angle_samples=2"]
 DETECTOR = ["model.net.image_size=[64,48]", "model.net.head.num_queries=10"]
 DETECTOR_HIRES = ["model.net.image_size=[128,96]", "model.net.backbone_image_size=[64,48]",
                   "model.net.head.num_queries=10"]
+DETECTOR_HANDLES = ["model.net.image_size=[64,64]", "model.net.head.num_queries=10"]
 ROLLOUT = ["eval.max_parts=1", "eval.controllers=[tacman]", "eval.oracle_rotated_deg=[]",
            "eval.control.max_steps=20", "eval.gif.enabled=false", "eval.progress=false",
            "eval.render.width=320", "eval.render.height=240"]
@@ -32,6 +33,7 @@ EXPERIMENTS = {
     "detector_smoke": ("train", DETECTOR),
     "detector_cpu": ("train", DETECTOR),
     "detector_hires": ("train", DETECTOR_HIRES),
+    "detector_handles": ("train", DETECTOR_HANDLES),
     "detector_paper": ("train", DETECTOR),
     "table_direction": ("eval", ["eval.progress=false"]),
     "table_direction_paper": ("eval", ["eval.progress=false"]),

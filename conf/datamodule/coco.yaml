@@ -12,3 +12,4 @@ augment:                    # training only
   brightness: 0.2
   contrast: 0.2
   min_box_px: 2.0           # boxes cut below this width/height by the crop are dropped
+crops: null                 # a PartCropDataset config: train the handle detector on part crops

@@ -6,6 +6,13 @@ defaults:
 
 name: detection
 checkpoint: null              # a vitacman-train detector checkpoint (best.ckpt or model.pt)
+handle_checkpoint: null       # experiment=detector_handles' checkpoint: the two-stage detector
+cascade:                      # its settings (models/detector/cascade.py)
+  max_parts: 10               # movable parts per image whose crops are searched for handles
+  part_score_threshold: 0.05  # ... scoring at least this
+  part_score_power: 1.0       # a handle scores handle score * part score ** this
+  nms_iou: 0.5                # NMS of the handles found in overlapping crops
+  crop_batch_size: 16
 dataset: ${paths.data_dir}/datasets/smoke_procedural_seed${seed}   # a vitacman-build root
 split: test                   # the held-out categories
 score_threshold: 0.01         # detections kept for AP (COCO wants the whole PR curve)

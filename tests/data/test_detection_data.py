@@ -1,5 +1,6 @@
 """The detection datamodule reads the COCO export: boxes match the masks, crops and flips
-move boxes with the pixels."""
+move boxes with the pixels; the part crops of the handle detector hold each movable part's
+handle where its pixels are."""
 
 import json
 
@@ -8,7 +9,13 @@ import pytest
 import torch
 from tests.models.detector.conftest import synthetic_view, write_synthetic_coco
 
-from vitacman.data.detection import CocoDetectionDataset, DetectionDataModule, coco_split_dir
+from vitacman.data.detection import (
+    CocoDetectionDataset,
+    DetectionDataModule,
+    PartCropDataset,
+    coco_split_dir,
+)
+from vitacman.perception.part_crops import crop_windows, to_crop
 
 
 def mask_boxes(view):
@@ -74,3 +81,71 @@ def test_datamodule_batches_and_reports_a_missing_split(tmp_path):
     write_synthetic_coco(tmp_path / "train_only", n_images=2, splits=("train",))
     with pytest.raises(FileNotFoundError, match="no COCO 'val' set"):
         DetectionDataModule(tmp_path / "train_only", image_size=(128, 96))
+
+
+def handle_of_each_door(view) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(door box, its handle's box), xyxy pixels, per door of a synthetic view."""
+    out = []
+    for k in np.unique(view["movable_image"][view["movable_image"] > 0]):
+        boxes = []
+        for mask in (view["movable_image"] == k, view["holdable_image"] == k):
+            ys, xs = np.nonzero(mask)
+            boxes.append(np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float))
+        boxes[0] = np.minimum(boxes[0], boxes[1])[:2].tolist() + np.maximum(boxes[0],
+                                                                            boxes[1])[2:].tolist()
+        out.append((np.array(boxes[0]), boxes[1]))
+    return out
+
+
+def test_part_crops_hold_each_doors_handle_on_its_pixels(tmp_path):
+    write_synthetic_coco(tmp_path, n_images=4)
+    ds = PartCropDataset(coco_split_dir(tmp_path, "train"), 128, {"margin": 0.1})
+    rng = np.random.default_rng(0)
+    expected = [pair for i in range(4) for pair in handle_of_each_door(
+        synthetic_view(rng, i, "train"))]
+    assert len(ds) == len(expected) == 6                   # 1 + 2 + 1 + 2 doors
+    gt = ds.ground_truth()
+    assert sorted(gt.getImgIds()) == list(range(1, 7))
+    for k, (door, handle) in enumerate(expected):
+        item = ds[k]
+        assert item["image"].shape == (3, 128, 128) and item["orig_size"].tolist() == [128, 128]
+        assert item["image_id"] == k + 1 and (item["labels"] == 0).all()
+        window = crop_windows(door[None], 0.1)[0]
+        own = to_crop(handle[None], window, 128)[0]
+        xyxy = torch.cat([item["boxes"][:, :2] - item["boxes"][:, 2:] / 2,
+                          item["boxes"][:, :2] + item["boxes"][:, 2:] / 2], 1).numpy() * 128
+        assert np.abs(xyxy - own).max(1).min() < 1e-4         # the door's own handle is there
+        image = (item["image"].permute(1, 2, 0).numpy() * 255).round()
+        x0, y0, x1, y1 = np.round(own).astype(int)
+        assert x1 - x0 >= 6                                     # the 6-px bar, not shrunk
+        assert (image[y0 + 1:y1 - 1, x0 + 1:x1 - 1].max(-1) < 60).all()   # on its dark pixels
+        beside = [image[y0 + 1:y1 - 1, x0 - 4:x0 - 1], image[y0 + 1:y1 - 1, x1 + 1:x1 + 4]]
+        assert any((side.max(-1) > 100).all() for side in beside)       # the door next to it
+        anns = gt.loadAnns(gt.getAnnIds(imgIds=[k + 1]))
+        assert len(anns) == len(xyxy)
+        got = np.array([[a["bbox"][0], a["bbox"][1], a["bbox"][0] + a["bbox"][2],
+                         a["bbox"][1] + a["bbox"][3]] for a in anns])
+        np.testing.assert_allclose(np.sort(got, 0), np.sort(xyxy, 0), atol=1e-3)
+
+
+def test_part_crop_jitter_is_per_epoch_and_the_val_crops_are_fixed(tmp_path):
+    write_synthetic_coco(tmp_path, n_images=3)
+    dm = DetectionDataModule(tmp_path, image_size=(64, 64), batch_size=2,
+                             crops={"margin": 0.1, "shift": 0.1, "scale": 0.2})
+    dm.setup("fit")
+    first = dm.train_set[0]["image"]
+    assert torch.equal(first, dm.train_set[0]["image"])
+    dm.train_set.set_epoch(1)
+    assert not torch.equal(first, dm.train_set[0]["image"])
+    plain = PartCropDataset(coco_split_dir(tmp_path, "val"), 64, {"margin": 0.1})
+    assert torch.equal(dm.val_set[0]["image"], plain[0]["image"])
+    batch = next(iter(dm.val_dataloader()))
+    assert batch["images"].shape == (2, 3, 64, 64)
+
+
+def test_part_crops_refuse_bad_settings(tmp_path):
+    write_synthetic_coco(tmp_path, n_images=2)
+    with pytest.raises(ValueError, match="square"):
+        DetectionDataModule(tmp_path, image_size=(64, 48), crops={"margin": 0.1})
+    with pytest.raises(ValueError, match="margin"):
+        PartCropDataset(coco_split_dir(tmp_path, "val"), 64, {"shift": 0.1})

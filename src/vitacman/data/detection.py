@@ -15,6 +15,8 @@ left under `min_box_px` pixels wide or high dropped), a horizontal flip with pro
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 from collections.abc import Mapping
@@ -24,7 +26,11 @@ import cv2
 import lightning.pytorch as pl
 import numpy as np
 import torch
+from pycocotools.coco import COCO
 from torch.utils.data import DataLoader, Dataset
+
+from vitacman.perception.detections import HOLDABLE, MOVABLE
+from vitacman.perception.part_crops import crop_image, crop_windows, to_crop
 
 DEFAULT_AUGMENT = {"crop_scale": [1.0, 1.0], "hflip": 0.0, "brightness": 0.0, "contrast": 0.0,
                    "min_box_px": 1.0}
@@ -47,6 +53,35 @@ def read_rgb(path: Path) -> np.ndarray:
     if bgr is None:
         raise FileNotFoundError(f"cannot read image {path}")
     return bgr[..., ::-1]
+
+
+def augment_sample(rgb: np.ndarray, boxes: np.ndarray, labels: np.ndarray, aug: Mapping,
+                   rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The training augmentations of `aug` (see the module docstring) on an image (H, W, 3)
+    uint8, its boxes (T, 4) xyxy pixels and labels (T,)."""
+    h0, w0 = rgb.shape[:2]
+    lo, hi = aug["crop_scale"]
+    if hi < 1.0 or lo < 1.0:
+        s = rng.uniform(lo, hi)
+        cw, ch = max(1, round(w0 * s)), max(1, round(h0 * s))
+        x0, y0 = rng.integers(0, w0 - cw + 1), rng.integers(0, h0 - ch + 1)
+        rgb = rgb[y0:y0 + ch, x0:x0 + cw]
+        boxes = boxes - np.array([x0, y0, x0, y0], np.float32)
+        boxes = np.clip(boxes, 0, np.array([cw, ch, cw, ch], np.float32))
+        size = boxes[:, 2:] - boxes[:, :2]
+        keep = (size >= aug["min_box_px"]).all(1)
+        boxes, labels = boxes[keep], labels[keep]
+    if rng.random() < aug["hflip"]:
+        w = rgb.shape[1]
+        rgb = rgb[:, ::-1]
+        boxes = np.stack([w - boxes[:, 2], boxes[:, 1], w - boxes[:, 0], boxes[:, 3]], 1)
+    if aug["brightness"] or aug["contrast"]:
+        b = 1 + rng.uniform(-1, 1) * aug["brightness"]
+        c = 1 + rng.uniform(-1, 1) * aug["contrast"]
+        f = rgb.astype(np.float32)
+        f = (f - f.mean()) * c + f.mean() * b
+        rgb = np.clip(f, 0, 255).astype(np.uint8)
+    return rgb, boxes, labels
 
 
 class CocoDetectionDataset(Dataset):
@@ -80,38 +115,16 @@ class CocoDetectionDataset(Dataset):
         boxes = np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], 1)
         return rgb, boxes, np.array([a["category_id"] for a in anns], np.int64)
 
-    def _augment(self, rgb, boxes, labels, rng):
-        aug = self.augment
-        h0, w0 = rgb.shape[:2]
-        lo, hi = aug["crop_scale"]
-        if hi < 1.0 or lo < 1.0:
-            s = rng.uniform(lo, hi)
-            cw, ch = max(1, round(w0 * s)), max(1, round(h0 * s))
-            x0, y0 = rng.integers(0, w0 - cw + 1), rng.integers(0, h0 - ch + 1)
-            rgb = rgb[y0:y0 + ch, x0:x0 + cw]
-            boxes = boxes - np.array([x0, y0, x0, y0], np.float32)
-            boxes = np.clip(boxes, 0, np.array([cw, ch, cw, ch], np.float32))
-            size = boxes[:, 2:] - boxes[:, :2]
-            keep = (size >= aug["min_box_px"]).all(1)
-            boxes, labels = boxes[keep], labels[keep]
-        if rng.random() < aug["hflip"]:
-            w = rgb.shape[1]
-            rgb = rgb[:, ::-1]
-            boxes = np.stack([w - boxes[:, 2], boxes[:, 1], w - boxes[:, 0], boxes[:, 3]], 1)
-        if aug["brightness"] or aug["contrast"]:
-            b = 1 + rng.uniform(-1, 1) * aug["brightness"]
-            c = 1 + rng.uniform(-1, 1) * aug["contrast"]
-            f = rgb.astype(np.float32)
-            f = (f - f.mean()) * c + f.mean() * b
-            rgb = np.clip(f, 0, 255).astype(np.uint8)
-        return rgb, boxes, labels
+    def ground_truth(self) -> COCO:
+        """The split's annotations as a pycocotools COCO (what val/mAP is scored against)."""
+        with contextlib.redirect_stdout(io.StringIO()):
+            return COCO(str(self.annotation_file))
 
-    def __getitem__(self, i: int) -> dict:
-        rgb, boxes, labels = self.raw(i)
-        orig = rgb.shape[:2]
+    def _sample(self, rgb, boxes, labels, index: int, image_id: int, orig) -> dict:
+        """The training sample of an image and its boxes (xyxy pixels): augmented, resized."""
         if any(v != DEFAULT_AUGMENT[k] for k, v in self.augment.items()):
-            rng = np.random.default_rng([self.seed, i, self.epoch])
-            rgb, boxes, labels = self._augment(rgb, boxes, labels, rng)
+            rng = np.random.default_rng([self.seed, index, self.epoch])
+            rgb, boxes, labels = augment_sample(rgb, boxes, labels, self.augment, rng)
         h, w = rgb.shape[:2]
         width, height = self.image_size
         image = cv2.resize(np.ascontiguousarray(rgb), (width, height),
@@ -121,8 +134,85 @@ class CocoDetectionDataset(Dataset):
         return {"image": torch.from_numpy(image).permute(2, 0, 1).float() / 255.0,
                 "labels": torch.from_numpy(labels - 1),
                 "boxes": torch.from_numpy(cxcywh.astype(np.float32)),
-                "image_id": int(self.images[i]["id"]),
+                "image_id": int(image_id),
                 "orig_size": torch.tensor(orig, dtype=torch.int64)}
+
+    def __getitem__(self, i: int) -> dict:
+        rgb, boxes, labels = self.raw(i)
+        return self._sample(rgb, boxes, labels, i, self.images[i]["id"], rgb.shape[:2])
+
+
+class PartCropDataset(CocoDetectionDataset):
+    """The handle detector's samples: one square crop (`vitacman.perception.part_crops`) per
+    movable part of a COCO split, `crop_size` pixels a side, with the holdable boxes that keep
+    at least `min_visible` of their area inside (clipped to it; label 0). `crops`: `margin`
+    (of the window around the part), and for training `shift` / `scale`, the window jitter
+    drawn per epoch. Crop k has image id k + 1 in `ground_truth()`, its boxes in crop pixels.
+    `augment` as for whole images, without `crop_scale` (the window is the crop)."""
+
+    def __init__(self, split_dir: str | os.PathLike, crop_size: int, crops: Mapping,
+                 augment: Mapping | None = None, seed: int = 0):
+        augment = {**(augment or {}), "crop_scale": [1.0, 1.0]}
+        super().__init__(split_dir, (crop_size, crop_size), augment, seed)
+        self.crop_size = int(crop_size)
+        self.crops = {"shift": 0.0, "scale": 0.0, "min_visible": 0.5, **crops}
+        if "margin" not in self.crops:
+            raise ValueError("part crops need a `margin` (fraction of the part's longer side)")
+        self.items = [(i, j) for i, anns in enumerate(self.annotations)
+                      for j, a in enumerate(anns) if a["category_id"] == MOVABLE]
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def _window(self, k: int) -> np.ndarray:
+        i, j = self.items[k]
+        x, y, w, h = self.annotations[i][j]["bbox"]
+        c = self.crops
+        jitter = c["shift"] or c["scale"]
+        rng = np.random.default_rng([self.seed, k, self.epoch, 1]) if jitter else None
+        return crop_windows(np.array([[x, y, x + w, y + h]]), c["margin"], c["shift"],
+                            c["scale"], rng)[0]
+
+    def _handles(self, k: int, window: np.ndarray) -> np.ndarray:
+        """(T, 4) holdable boxes of crop k in its pixels, clipped, enough of each inside."""
+        i, _ = self.items[k]
+        xywh = np.array([a["bbox"] for a in self.annotations[i] if a["category_id"] == HOLDABLE],
+                        np.float64).reshape(-1, 4)
+        boxes = to_crop(np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], 1), window,
+                        self.crop_size)
+        area = np.prod(boxes[:, 2:] - boxes[:, :2], 1)
+        clipped = np.clip(boxes, 0, self.crop_size)
+        inside = np.prod(np.clip(clipped[:, 2:] - clipped[:, :2], 0, None), 1)
+        keep = inside >= self.crops["min_visible"] * np.maximum(area, 1e-9)
+        return clipped[keep].astype(np.float32)
+
+    def __getitem__(self, k: int) -> dict:
+        window = self._window(k)
+        rgb = crop_image(read_rgb(self.split_dir / "images"
+                                  / self.images[self.items[k][0]]["file_name"]),
+                         window, self.crop_size)
+        boxes = self._handles(k, window)
+        labels = np.full(len(boxes), HOLDABLE, np.int64)
+        return self._sample(rgb, boxes, labels, k, k + 1, rgb.shape[:2])
+
+    def ground_truth(self) -> COCO:
+        """The crops (at their unjittered windows when the set has no jitter) as a COCO set."""
+        size = self.crop_size
+        images, annotations = [], []
+        for k in range(len(self)):
+            images.append({"id": k + 1, "width": size, "height": size, "file_name": f"{k}.png"})
+            for box in self._handles(k, self._window(k)):
+                w, h = (float(v) for v in box[2:] - box[:2])
+                annotations.append({"id": len(annotations) + 1, "image_id": k + 1,
+                                    "category_id": HOLDABLE, "iscrowd": 0, "area": w * h,
+                                    "bbox": [float(box[0]), float(box[1]), w, h]})
+        gt = COCO()
+        gt.dataset = {"images": images, "annotations": annotations,
+                      "categories": [{"id": HOLDABLE, "name": "holdable"},
+                                     {"id": MOVABLE, "name": "movable"}]}
+        with contextlib.redirect_stdout(io.StringIO()):
+            gt.createIndex()
+        return gt
 
 
 def collate_detection(items: list[dict]) -> dict:
@@ -134,18 +224,24 @@ def collate_detection(items: list[dict]) -> dict:
 
 
 class DetectionDataModule(pl.LightningDataModule):
-    """Train / val COCO sets of a built dataset (`dataset`: its root or manifest.json)."""
+    """Train / val COCO sets of a built dataset (`dataset`: its root or manifest.json); with
+    `crops` (a `PartCropDataset` config) its part crops instead, for the handle detector
+    (square `image_size`; the val crops without jitter)."""
 
     def __init__(self, dataset: str | os.PathLike, image_size: tuple[int, int] = (256, 192),
                  batch_size: int = 8, num_workers: int = 0, seed: int = 0,
                  augment: Mapping | None = None, train_split: str = "train",
-                 val_split: str = "val"):
+                 val_split: str = "val", crops: Mapping | None = None):
         super().__init__()
         self.dirs = {split: coco_split_dir(dataset, split) for split in (train_split, val_split)}
         self.splits = (train_split, val_split)
         self.image_size = tuple(int(s) for s in image_size)
         self.batch_size, self.num_workers, self.seed = batch_size, num_workers, seed
         self.augment = dict(augment or {})
+        self.crops = dict(crops) if crops else None
+        if self.crops is not None and self.image_size[0] != self.image_size[1]:
+            raise ValueError(f"part crops are square: image_size {self.image_size} must have "
+                             "equal sides")
         self.train_set: CocoDetectionDataset | None = None
         self.val_set: CocoDetectionDataset | None = None
 
@@ -153,12 +249,19 @@ class DetectionDataModule(pl.LightningDataModule):
         if self.train_set is not None:
             return
         train, val = self.splits
-        self.train_set = CocoDetectionDataset(self.dirs[train], self.image_size, self.augment,
-                                              self.seed)
-        self.val_set = CocoDetectionDataset(self.dirs[val], self.image_size, None, self.seed)
+        if self.crops is None:
+            self.train_set = CocoDetectionDataset(self.dirs[train], self.image_size,
+                                                  self.augment, self.seed)
+            self.val_set = CocoDetectionDataset(self.dirs[val], self.image_size, None, self.seed)
+        else:
+            size, fixed = self.image_size[0], {**self.crops, "shift": 0.0, "scale": 0.0}
+            self.train_set = PartCropDataset(self.dirs[train], size, self.crops, self.augment,
+                                             self.seed)
+            self.val_set = PartCropDataset(self.dirs[val], size, fixed, None, self.seed)
         for ds in (self.train_set, self.val_set):
             if len(ds) == 0:
-                raise ValueError(f"{ds.annotation_file} has no images")
+                raise ValueError(f"{ds.annotation_file} has no "
+                                 + ("movable parts to crop" if self.crops else "images"))
 
     def _loader(self, ds: Dataset, shuffle: bool) -> DataLoader:
         return DataLoader(ds, batch_size=self.batch_size, shuffle=shuffle,

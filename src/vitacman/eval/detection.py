@@ -2,12 +2,15 @@
 
 Every image of `<dataset>/coco/<split>/` is run through `load_detector(eval.checkpoint)` with
 the score threshold `eval.score_threshold` (low, as COCO AP wants the whole precision-recall
-curve); boxes are scored with pycocotools (AP@[.50:.95], AP50, AP75, APs, APm, APl) over both
-classes and per class. Masks are scored the same way ("segm") when `eval.mask_stage` is true:
-the detections scoring at least `eval.mask_score_threshold` go through the mask stage of
-`eval.mask` (`vitacman.perception.masks.make_masker`: SAM2 with a local checkpoint, else the
-depth/colour region), with each view's depth read from the dataset's shards by sample id;
-otherwise the table says masks were not evaluated.
+curve), or with `eval.handle_checkpoint` through the two-stage detector
+(`models.detector.cascade`: movable parts from `eval.checkpoint`, handles from the handle
+detector on their crops, `eval.cascade` its settings); boxes are scored with pycocotools
+(AP@[.50:.95], AP50, AP75, APs, APm, APl) over both classes and per class. Masks are scored
+the same way ("segm") when `eval.mask_stage` is true: the detections scoring at least
+`eval.mask_score_threshold` go through the mask stage of `eval.mask`
+(`vitacman.perception.masks.make_masker`: SAM2 with a local checkpoint, else the depth/colour
+region), with each view's depth read from the dataset's shards by sample id; otherwise the
+table says masks were not evaluated.
 
 Outputs in the run directory: `results.json` (the metrics, counts, settings, seconds per
 image), `metrics.csv`, `table.md` (the paper's layout), `detections.json` (COCO results format)
@@ -31,6 +34,7 @@ from tqdm import tqdm
 
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.data.detection import coco_split_dir, read_rgb
+from vitacman.models.detector.cascade import load_cascade
 from vitacman.models.detector.metrics import METRICS, coco_map, detections_to_results
 from vitacman.models.detector.predictor import load_detector
 from vitacman.perception.detections import HOLDABLE, Detections
@@ -160,16 +164,23 @@ def prediction_grid(split_dir: Path, gt: COCO, per_image: dict[int, Detections],
 
 def evaluate_detector(checkpoint: Path, dataset: Path, split: str, score_threshold: float,
                       batch_size: int = 8, progress: bool = True, device: str = "cpu",
-                      mask: dict | None = None, mask_score_threshold: float = 0.3
+                      mask: dict | None = None, mask_score_threshold: float = 0.3,
+                      handle_checkpoint: Path | None = None, cascade: dict | None = None
                       ) -> tuple[dict, list[dict], dict, COCO, Path]:
     """(results.json content, COCO box results, Detections per image, the ground truth, the
-    split folder); `mask`: a `mask` group config to score masks too (None: boxes only)."""
+    split folder); `mask`: a `mask` group config to score masks too (None: boxes only);
+    `handle_checkpoint`: the handle detector of the two-stage detector (`cascade`: its
+    settings), `checkpoint` then gives the movable parts."""
     split_dir = coco_split_dir(dataset, split)
     with contextlib.redirect_stdout(io.StringIO()):
         gt = COCO(str(split_dir / "annotations.json"))
     if not gt.getImgIds():
         raise ValueError(f"{split_dir / 'annotations.json'} has no images")
-    detector = load_detector(checkpoint, device, {"score_threshold": score_threshold})
+    low = {"score_threshold": score_threshold}
+    if handle_checkpoint is None:
+        detector = load_detector(checkpoint, device, low)
+    else:
+        detector = load_cascade(checkpoint, handle_checkpoint, device, low, cascade)
     masker, description, depth = None, None, None
     if mask is not None:
         from vitacman.perception.masks import make_masker
@@ -181,7 +192,9 @@ def evaluate_detector(checkpoint: Path, dataset: Path, split: str, score_thresho
     metrics = {"bbox": coco_map(gt, results, "bbox"),
                "segm": coco_map(gt, mask_results, "segm") if masker is not None else None,
                "mask_stage": description, "mask_score_threshold": mask_score_threshold}
-    summary = {"checkpoint": str(checkpoint), "dataset": str(dataset), "split": split,
+    summary = {"checkpoint": str(checkpoint),
+               "handle_checkpoint": None if handle_checkpoint is None else str(handle_checkpoint),
+               "dataset": str(dataset), "split": split,
                "images": len(per_image), "annotations": len(gt.getAnnIds()),
                "detections": len(results), "score_threshold": score_threshold,
                "postprocess": detector.settings, "seconds_per_image": seconds, **metrics}
@@ -199,9 +212,11 @@ def run_eval(cfg, out_dir: Path) -> str:
     from omegaconf import OmegaConf
 
     mask = OmegaConf.to_container(e.mask, resolve=True) if e.mask_stage else None
+    handles = Path(e.handle_checkpoint) if e.get("handle_checkpoint") else None
     summary, results, per_image, gt, split_dir = evaluate_detector(
         Path(e.checkpoint), Path(e.dataset), e.split, float(e.score_threshold),
-        int(e.batch_size), bool(e.progress), str(e.device), mask, float(e.mask_score_threshold))
+        int(e.batch_size), bool(e.progress), str(e.device), mask, float(e.mask_score_threshold),
+        handles, OmegaConf.to_container(e.cascade, resolve=True) if e.get("cascade") else None)
     out_dir = Path(out_dir)
     table = markdown_table(summary)
     paths = [write_json_atomic(out_dir / "results.json", summary),

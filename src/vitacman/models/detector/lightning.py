@@ -14,14 +14,11 @@ with the predictions post-processed at `metrics.score_threshold`.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 from collections.abc import Mapping
 
 import lightning.pytorch as pl
 import torch
-from pycocotools.coco import COCO
 
 from vitacman.models.detector.losses import SetCriterion
 from vitacman.models.detector.metrics import METRICS, coco_map, detections_to_results
@@ -82,9 +79,7 @@ class DetectorModule(pl.LightningModule):
         dm = getattr(self.trainer, "datamodule", None)
         if dm is None or getattr(dm, "val_set", None) is None or self.trainer.sanity_checking:
             return
-        with contextlib.redirect_stdout(io.StringIO()):
-            gt = COCO(str(dm.val_set.annotation_file))
-        scores = coco_map(gt, self._results)["all"]
+        scores = coco_map(dm.val_set.ground_truth(), self._results)["all"]
         self.log_dict({f"val/{m}": (-1.0 if scores[m] is None else scores[m]) for m in METRICS},
                       prog_bar=False, sync_dist=True)
 
