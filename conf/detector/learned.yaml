@@ -3,3 +3,5 @@
 name: learned
 checkpoint: null      # a vitacman-train model=detector checkpoint (best.ckpt or model.pt)
 device: cpu
+handle_checkpoint: null   # experiment=detector_handles' checkpoint: handles found on part crops
+cascade: {}               # its settings (models/detector/cascade.py DEFAULT_CASCADE)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from capture.synthetic_scenes import microwave_capture  # tests/ is on sys.path (its conftest)
-from vitacman.perception.detections import MOVABLE
+from vitacman.perception.detections import HOLDABLE, MOVABLE
 
 BIN = Path(sys.executable).parent
 ORACLE_TOL_DEG = 1.5   # the ground-truth flow's chord vs the tangent: 0.57 deg at 0.02 rad
@@ -332,3 +332,14 @@ def test_a_learned_detector_checkpoint_runs_through_the_pipeline(capture, frame,
         "_target_": "vitacman.direction.NormalOnlyEstimator"}})
     result = run_pipeline(frame, detector, RegionMasker(), stage)
     assert len(result.detections) == len(detections)
+    # the two-stage detector: handles from a handle detector on the parts' crops
+    handle_net = {**net, "image_size": [64, 64], "part_crops": {"margin": 0.15}}
+    handles = export_weights(DetectorModule(model={"name": "detector", "kind": "detector",
+                                                   "net": handle_net}), tmp_path / "handles.pt")
+    cascade = make_detector({"name": "learned", "checkpoint": str(checkpoint),
+                             "handle_checkpoint": str(handles),
+                             "cascade": {"part_score_threshold": 0.0}})
+    assert cascade.margin == 0.15
+    two_stage = cascade.predict(frame.rgb)
+    assert two_stage.image_size == (height, width) and (two_stage.labels == HOLDABLE).any()
+    assert (two_stage.boxes_xyxy[:, [0, 2]] <= width).all()

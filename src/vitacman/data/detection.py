@@ -11,6 +11,9 @@ Training augmentations (`augment`), drawn from `numpy.random.default_rng([seed, 
 epoch])`: a random crop keeping a fraction in `crop_scale` of each side (boxes clipped, those
 left under `min_box_px` pixels wide or high dropped), a horizontal flip with probability
 `hflip`, and brightness / contrast jitter (factors in 1 +- `brightness` / `contrast`).
+
+`PartCropDataset` gives the handle detector's samples instead: a square crop around each
+movable part (`vitacman.perception.part_crops`) with the handles inside it.
 """
 
 from __future__ import annotations

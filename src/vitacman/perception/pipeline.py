@@ -208,9 +208,15 @@ def make_detector(cfg: Mapping, ground_truth=None):
     path = Path(cfg["checkpoint"])
     if not path.is_file():
         raise FileNotFoundError(f"detector checkpoint {path} does not exist")
+    device = cfg.get("device", "cpu")
+    if cfg.get("handle_checkpoint"):
+        from vitacman.models.detector.cascade import load_cascade
+
+        return load_cascade(path, Path(cfg["handle_checkpoint"]), device,
+                            settings=cfg.get("cascade"))
     from vitacman.models.detector import load_detector
 
-    return load_detector(path, device=cfg.get("device", "cpu"))
+    return load_detector(path, device=device)
 
 
 def make_direction_stage(cfg: Mapping, ground_truth=None, flow_delta: float = 0.02
