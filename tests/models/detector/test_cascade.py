@@ -1,6 +1,6 @@
 """The two-stage detector: handles found in the part crops come back to the image's pixels
 with their scores weighted by the part's, duplicates from overlapping crops merged, the part
-detector's own handles dropped; its checkpoints load and evaluate."""
+detector's own handles dropped and its parts kept as they are; its checkpoints load and evaluate."""
 
 import json
 from types import SimpleNamespace
@@ -79,6 +79,7 @@ def test_handles_found_in_the_crops_land_on_the_image_handles():
                                          doors, handles, strict=True):
         assert found.image_size == view["rgb"].shape[:2]
         movable = found.select(found.labels == MOVABLE)
+        assert len(movable) == 2 * len(door)     # the part detector's parts, as it found them
         np.testing.assert_allclose(np.sort(movable.boxes_xyxy[movable.scores == 0.8], 0),
                                    np.sort(door, 0))
         got = found.select(found.labels == HOLDABLE)

@@ -10,8 +10,8 @@ records the crops' `margin` (`model.net.part_crops`).
 Per image: the part detector's movable detections (its holdable ones are dropped), and from
 its `max_parts` best movable parts scoring at least `part_score_threshold`, the handle
 detector's holdable detections mapped back to the image, each scored
-`handle score * part score ** part_score_power`, with class-wise NMS at `nms_iou` across the
-overlapping crops.
+`handle score * part score ** part_score_power`, with NMS at `nms_iou` across the overlapping
+crops (the movable parts keep the part detector's own NMS).
 """
 
 from __future__ import annotations
@@ -86,16 +86,18 @@ class CascadeDetector:
                 xyxy = from_crop(found.boxes_xyxy, windows[k], size)
                 boxes.append(np.clip(xyxy, 0, [width, height, width, height]))
                 scores.append(found.scores * part_scores[k] ** power)
-            movable = dets.select(dets.labels == MOVABLE)
-            boxes = np.concatenate([movable.boxes_xyxy, *boxes]).astype(np.float32)
-            scores = np.concatenate([movable.scores, *scores]).astype(np.float32)
-            labels = np.concatenate([movable.labels, np.full(len(scores) - len(movable),
-                                                             HOLDABLE)]).astype(np.int64)
+            boxes = np.concatenate([np.zeros((0, 4)), *boxes]).astype(np.float32)
+            scores = np.concatenate([np.zeros(0), *scores]).astype(np.float32)
             wide = (boxes[:, 2:] - boxes[:, :2] > 0).all(1)       # crops cut at the image edge
-            boxes, scores, labels = boxes[wide], scores[wide], labels[wide]
+            boxes, scores = boxes[wide], scores[wide]
             kept = batched_nms(torch.from_numpy(boxes), torch.from_numpy(scores),
-                               torch.from_numpy(labels), float(self.cascade["nms_iou"])).numpy()
-            out.append(Detections(boxes[kept], labels[kept], scores[kept], (height, width)))
+                               torch.zeros(len(scores), dtype=torch.int64),
+                               float(self.cascade["nms_iou"])).numpy()
+            movable = dets.select(dets.labels == MOVABLE)
+            out.append(Detections(np.concatenate([movable.boxes_xyxy, boxes[kept]]),
+                                  np.concatenate([movable.labels, np.full(len(kept), HOLDABLE)]),
+                                  np.concatenate([movable.scores, scores[kept]]),
+                                  (height, width)))
         return out
 
     def predict(self, rgb: np.ndarray) -> Detections:
