@@ -10,7 +10,7 @@ handle_checkpoint: null       # experiment=detector_handles' checkpoint: the two
 cascade:                      # its settings (models/detector/cascade.py)
   max_parts: 10               # movable parts per image whose crops are searched for handles
   part_score_threshold: 0.05  # ... scoring at least this
-  part_score_power: 1.0       # a handle scores handle score * part score ** this
+  part_score_power: 0.0       # a handle scores handle score * part score ** this (1: product)
   nms_iou: 0.5                # NMS of the handles found in overlapping crops
   crop_batch_size: 16
 dataset: ${paths.data_dir}/datasets/smoke_procedural_seed${seed}   # a vitacman-build root

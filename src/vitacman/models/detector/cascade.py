@@ -10,8 +10,9 @@ records the crops' `margin` (`model.net.part_crops`).
 Per image: the part detector's movable detections (its holdable ones are dropped), and from
 its `max_parts` best movable parts scoring at least `part_score_threshold`, the handle
 detector's holdable detections mapped back to the image, each scored
-`handle score * part score ** part_score_power`, with NMS at `nms_iou` across the overlapping
-crops (the movable parts keep the part detector's own NMS).
+`handle score * part score ** part_score_power` (default 0, the handle's own score: on
+det120_512's val split it gave handle AP 0.213 against the product's 0.171), with NMS at
+`nms_iou` across the overlapping crops (the movable parts keep the part detector's own NMS).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from vitacman.models.detector.predictor import Detector, load_detector, read_det
 from vitacman.perception.detections import HOLDABLE, MOVABLE, Detections
 from vitacman.perception.part_crops import crop_image, crop_windows, from_crop
 
-DEFAULT_CASCADE = {"max_parts": 10, "part_score_threshold": 0.05, "part_score_power": 1.0,
+DEFAULT_CASCADE = {"max_parts": 10, "part_score_threshold": 0.05, "part_score_power": 0.0,
                    "nms_iou": 0.5, "crop_batch_size": 16}
 
 
