@@ -34,3 +34,17 @@ def timed(fn, repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - start)
     return statistics.median(times)
+
+
+def timed_together(fns: dict, repeats: int) -> dict:
+    """Median seconds per call of each fn, the fns called in turn within every repeat (after
+    one warm-up call each), so that a shared machine's changing load falls on all alike."""
+    for fn in fns.values():
+        fn()
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(t) for name, t in times.items()}

@@ -5,7 +5,7 @@ the paper's model (model=detector: ViT-S/16 at 512x384, 6 decoder layers), and t
 detector (smoke's model on the image, experiment=detector_handles' on 192x192 crops of the
 `--parts` best movable parts).
 
-Prints inference milliseconds per image (batch 1, median of repeats, including
+Prints inference milliseconds per image (batch 1, median of repeats, the models in turn, including
 post-processing), training images per second (forward + set loss with Hungarian matching +
 backward + AdamW on batches of `--batch` images with 4 boxes each), parameter counts, and the
 ratios hires/smoke, paper/smoke and cascade/smoke measured in the same run.
@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from _common import timed
+from _common import timed_together
 from vitacman.config import compose
 from vitacman.models.detector.cascade import CascadeDetector
 from vitacman.models.detector.losses import SetCriterion
@@ -37,28 +37,25 @@ def model_config(size: str) -> dict:
     return OmegaConf.to_container(cfg.model, resolve=True)
 
 
-def measure_cascade(parts: int, repeats: int) -> dict:
-    """Inference ms per 256x192 image of the two-stage detector searching `parts` crops."""
+def cascade_inference(parts: int):
+    """(inference call, crops searched) of the two-stage detector on a 256x192 image."""
     every = {"score_threshold": 0.0}
     stages = [Detector(build_detector(model_config(size)["net"]), every)
               for size in ("smoke", "handles")]
     cascade = CascadeDetector(*stages, margin=0.15,
                               settings={"max_parts": parts, "part_score_threshold": 0.0})
     rgb = np.random.default_rng(0).integers(0, 255, (192, 256, 3), dtype=np.uint8)
-    found = stages[0].predict(rgb)
-    searched = min(parts, int((found.labels == 2).sum()))
-    return {"infer_ms": 1e3 * timed(lambda: cascade.predict(rgb), repeats), "crops": searched}
+    searched = min(parts, int((stages[0].predict(rgb).labels == 2).sum()))
+    return (lambda: cascade.predict(rgb)), searched
 
 
-def measure(size: str, batch: int, repeats: int) -> dict:
+def prepare(size: str, batch: int) -> tuple:
+    """(inference call, training step, parameters in millions, "WxH") of one model."""
     model = model_config(size)
     net = build_detector(model["net"])
     width, height = model["net"]["image_size"]
     rgb = np.random.default_rng(0).integers(0, 255, (height, width, 3), dtype=np.uint8)
     detector = Detector(net, model["net"]["postprocess"])
-    infer = timed(lambda: detector.predict(rgb), repeats)
-
-    net.train()
     criterion = SetCriterion(**model["loss"])
     opt = torch.optim.AdamW(net.parameters(), lr=1e-4)
     images = torch.rand(batch, 3, height, width)
@@ -66,15 +63,17 @@ def measure(size: str, batch: int, repeats: int) -> dict:
                           [0.42, 0.5, 0.03, 0.15], [0.58, 0.5, 0.03, 0.15]])
     targets = [{"labels": torch.tensor([1, 1, 0, 0]), "boxes": boxes} for _ in range(batch)]
 
+    def infer():
+        net.eval()
+        detector.predict(rgb)
+
     def step():
+        net.train()
         opt.zero_grad()
         criterion(net(images), targets)["loss"].backward()
         opt.step()
 
-    train = timed(step, repeats)
-    return {"params_M": sum(p.numel() for p in net.parameters()) / 1e6,
-            "infer_ms": 1e3 * infer, "train_img_s": batch / train,
-            "size": f"{width}x{height}"}
+    return infer, step, sum(p.numel() for p in net.parameters()) / 1e6, f"{width}x{height}"
 
 
 def main() -> None:
@@ -86,21 +85,26 @@ def main() -> None:
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
-    results = {size: measure(size, args.batch, args.repeats) for size in SIZES}
-    cascade = measure_cascade(args.parts, args.repeats)
+    models = {size: prepare(size, args.batch) for size in SIZES}
+    cascade, crops = cascade_inference(args.parts)
+    infer = timed_together({**{size: m[0] for size, m in models.items()}, "cascade": cascade},
+                           args.repeats)
+    train = timed_together({size: m[1] for size, m in models.items()}, args.repeats)
+    results = {size: {"params_M": m[2], "size": m[3], "infer_ms": 1e3 * infer[size],
+                      "train_img_s": args.batch / train[size]} for size, m in models.items()}
     print(f"detector benchmark ({torch.get_num_threads()} threads, batch {args.batch})")
     for size, r in results.items():
         print(f"  {size:6s} {r['size']:>8s}  {r['params_M']:6.2f} M params  inference "
               f"{r['infer_ms']:8.1f} ms/image  training {r['train_img_s']:6.2f} images/s")
     s = results["smoke"]
-    print(f"  cascade (smoke + handles on {cascade['crops']} crops) inference "
-          f"{cascade['infer_ms']:8.1f} ms/image")
+    print(f"  cascade (smoke + handles on {crops} crops) inference "
+          f"{1e3 * infer['cascade']:8.1f} ms/image")
     for size in ("hires", "paper", "handles"):
         r = results[size]
         print(f"  {size}/smoke: inference {r['infer_ms'] / s['infer_ms']:.1f}x, training "
               f"throughput {r['train_img_s'] / s['train_img_s']:.2f}x, parameters "
               f"{r['params_M'] / s['params_M']:.1f}x")
-    print(f"  cascade/smoke: inference {cascade['infer_ms'] / s['infer_ms']:.1f}x")
+    print(f"  cascade/smoke: inference {1e3 * infer['cascade'] / s['infer_ms']:.1f}x")
 
 
 if __name__ == "__main__":
