@@ -137,10 +137,19 @@ def test_part_crop_jitter_is_per_epoch_and_the_val_crops_are_fixed(tmp_path):
     assert torch.equal(first, dm.train_set[0]["image"])
     dm.train_set.set_epoch(1)
     assert not torch.equal(first, dm.train_set[0]["image"])
+    # the loader's worker process sees the epoch too (a persistent one would keep epoch 0)
+    dm.num_workers, dm.batch_size = 1, 1
+    dm.train_set.set_epoch(0)
+    loader = dm.train_dataloader()
+    by_epoch = []
+    for epoch in (0, 1):
+        dm.train_set.set_epoch(epoch)
+        by_epoch.append(sorted(b["images"].sum().item() for b in loader))
+    assert by_epoch[0] != by_epoch[1]
     plain = PartCropDataset(coco_split_dir(tmp_path, "val"), 64, {"margin": 0.1})
     assert torch.equal(dm.val_set[0]["image"], plain[0]["image"])
     batch = next(iter(dm.val_dataloader()))
-    assert batch["images"].shape == (2, 3, 64, 64)
+    assert batch["images"].shape == (1, 3, 64, 64)
 
 
 def test_part_crops_refuse_bad_settings(tmp_path):

@@ -52,3 +52,22 @@ def test_crop_pixels_are_where_to_crop_puts_them(size):
     outside = crop_image(rgb, np.array([-100.0, -100.0, 100.0, 100.0]), size)
     assert outside[: size // 4, : size // 4].max() == 0
     assert (outside[-size // 4:, -size // 4:] == 100).all()
+
+
+def edge_crossing(profile: np.ndarray, level: float) -> float:
+    """Continuous position (pixel i spans [i, i + 1)) where a rising profile crosses level."""
+    i = int(np.argmax(profile >= level))
+    return i - 0.5 + (level - profile[i - 1]) / (profile[i] - profile[i - 1])
+
+
+@pytest.mark.parametrize("size", [60, 250])            # 0.6x and 5x the window's pixels
+def test_crop_edges_are_where_to_crop_puts_them_to_a_fraction_of_a_pixel(size):
+    rgb = np.zeros((120, 160, 3), np.uint8)
+    rgb[:, 80:] = 200                                   # a vertical step edge at x = 80
+    rgb[70:, :, 1] = 200                                # a horizontal one at y = 70
+    window = np.array([60.0, 40.0, 110.0, 90.0])        # 50 px a side
+    crop = crop_image(rgb, window, size).astype(float)
+    x = edge_crossing(crop[size // 8, :, 0], 100.0)
+    y = edge_crossing(crop[:, size // 8, 1], 100.0)
+    ex, ey = to_crop(np.array([[80.0, 70.0, 80.0, 70.0]]), window, size)[0, :2]
+    assert abs(x - ex) < 0.1 and abs(y - ey) < 0.1

@@ -267,9 +267,11 @@ class DetectionDataModule(pl.LightningDataModule):
                                  + ("movable parts to crop" if self.crops else "images"))
 
     def _loader(self, ds: Dataset, shuffle: bool) -> DataLoader:
+        # training workers start anew each epoch with the dataset's current epoch (its
+        # augmentation draws); persistent ones would keep the first epoch's copy
         return DataLoader(ds, batch_size=self.batch_size, shuffle=shuffle,
                           num_workers=self.num_workers, collate_fn=collate_detection,
-                          persistent_workers=self.num_workers > 0)
+                          persistent_workers=self.num_workers > 0 and not shuffle)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader(self.train_set, True)

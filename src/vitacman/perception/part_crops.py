@@ -36,11 +36,12 @@ def crop_image(rgb: np.ndarray, window_xyxy: np.ndarray, size: int) -> np.ndarra
     averaging when it shrinks), black outside the image."""
     x0, y0, x1, _ = (float(v) for v in window_xyxy)
     f = size / (x1 - x0)
-    if f < 1:  # shrink the image first so the warp below does not alias
-        small = cv2.resize(rgb, None, fx=f, fy=f, interpolation=cv2.INTER_AREA)
-        fx, fy = small.shape[1] / rgb.shape[1], small.shape[0] / rgb.shape[0]
-        rgb, x0, y0, f = small, x0 * fx, y0 * fy, f / fx
-    affine = np.array([[f, 0, -x0 * f], [0, f, -y0 * f]], np.float64)
+    if f < 1:  # shrink the image first (by exactly f) so the warp below does not alias
+        rgb = cv2.resize(rgb, None, fx=f, fy=f, interpolation=cv2.INTER_AREA)
+        x0, y0, f = x0 * f, y0 * f, 1.0
+    # the warp maps pixel centres (index i at continuous i + 0.5): crop index
+    # j = f * (i + 0.5 - x0) - 0.5
+    affine = np.array([[f, 0, (0.5 - x0) * f - 0.5], [0, f, (0.5 - y0) * f - 0.5]], np.float64)
     return cv2.warpAffine(np.ascontiguousarray(rgb), affine, (size, size),
                           flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
