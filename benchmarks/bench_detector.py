@@ -27,6 +27,7 @@ from vitacman.models.detector.cascade import CascadeDetector
 from vitacman.models.detector.losses import SetCriterion
 from vitacman.models.detector.net import build_detector
 from vitacman.models.detector.predictor import Detector
+from vitacman.perception.detections import MOVABLE
 
 SIZES = {"smoke": ["experiment=detector_smoke"], "hires": ["experiment=detector_hires"],
          "paper": ["model=detector"], "handles": ["experiment=detector_handles"]}
@@ -40,12 +41,12 @@ def model_config(size: str) -> dict:
 def cascade_inference(parts: int):
     """(inference call, crops searched) of the two-stage detector on a 256x192 image."""
     every = {"score_threshold": 0.0}
-    stages = [Detector(build_detector(model_config(size)["net"]), every)
-              for size in ("smoke", "handles")]
-    cascade = CascadeDetector(*stages, margin=0.15,
+    nets = {size: model_config(size)["net"] for size in ("smoke", "handles")}
+    stages = [Detector(build_detector(net), every) for net in nets.values()]
+    cascade = CascadeDetector(*stages, margin=nets["handles"]["part_crops"]["margin"],
                               settings={"max_parts": parts, "part_score_threshold": 0.0})
     rgb = np.random.default_rng(0).integers(0, 255, (192, 256, 3), dtype=np.uint8)
-    searched = min(parts, int((stages[0].predict(rgb).labels == 2).sum()))
+    searched = min(parts, int((stages[0].predict(rgb).labels == MOVABLE).sum()))
     return (lambda: cascade.predict(rgb)), searched
 
 

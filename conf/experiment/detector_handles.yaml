@@ -2,8 +2,8 @@
 # The handle detector of the two-stage (cascade) detector: detector_smoke's model on 192x192
 # square crops around each movable part of det120 rendered at 512x384 (the crops of
 # data.detection.PartCropDataset: the part's longer side plus a 15% margin each way, jittered
-# in training as detected boxes are), where handles are ~10 px across instead of ~5 px at
-# 256x192. At evaluation the part detector (experiment=detector_cpu) finds the movable parts:
+# in training as detected boxes are), where the handles' median shorter side is 13 px
+# instead of 5 px at 256x192. At evaluation the part detector (experiment=detector_cpu) finds the movable parts:
 #   vitacman-train experiment=detector_handles
 #   vitacman-eval eval=detection eval.checkpoint=<detector_cpu run>/checkpoints/best.ckpt \
 #       eval.handle_checkpoint=<this run>/checkpoints/best.ckpt eval.dataset=<det20_512 root>

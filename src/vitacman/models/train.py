@@ -81,6 +81,12 @@ def run_training(cfg: DictConfig) -> TrainResult:
                          + ("the COCO export: add datamodule=coco (experiment=detector_smoke "
                             "sets both)" if detector else "point clouds: use datamodule=default")
                          + f"; got datamodule {cfg.datamodule.get('_target_')}")
+    if detector and cfg.datamodule.get("crops"):
+        recorded = (cfg.model.net.get("part_crops") or {}).get("margin")
+        if recorded != cfg.datamodule.crops.get("margin"):
+            raise ValueError(f"datamodule.crops.margin {cfg.datamodule.crops.get('margin')} "
+                             f"must equal model.net.part_crops.margin {recorded}: the handle "
+                             "detector's checkpoint records the margin its crops were cut with")
     log_lightning_once()
     pl.seed_everything(int(cfg.seed), workers=True)
     datamodule = instantiate(cfg.datamodule)

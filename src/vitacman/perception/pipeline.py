@@ -189,7 +189,8 @@ def run_pipeline(frame: RGBDFrame, detector, masker, direction: DirectionStage,
 # ----------------------------------------------------------------------------------- config
 def make_detector(cfg: Mapping, ground_truth=None):
     """The detector of the `detector` config group: learned (a `vitacman-train model=detector`
-    checkpoint) or ground_truth (a synthetic capture's part-id images)."""
+    checkpoint; with `handle_checkpoint` the two-stage detector, `cascade` its settings) or
+    ground_truth (a synthetic capture's part-id images)."""
     name = cfg.get("name", "learned")
     if name == "ground_truth":
         from vitacman.perception.masks import GroundTruthDetector

@@ -79,3 +79,12 @@ def test_a_flow_checkpoint_is_refused(tmp_path):
                tmp_path / "flow.pt")
     with pytest.raises(ValueError, match="not a detector"):
         load_detector(tmp_path / "flow.pt")
+
+
+def test_crops_cut_with_another_margin_than_the_checkpoint_records_are_refused(tmp_path):
+    root = write_synthetic_coco(tmp_path / "data", n_images=2, splits=("train", "val"))
+    cfg = compose("train", ["experiment=detector_handles", f"datamodule.dataset={root}",
+                            f"paths.run_dir={tmp_path / 'run'}", "logger=none",
+                            "datamodule.crops.margin=0.3"])
+    with pytest.raises(ValueError, match="must equal model.net.part_crops.margin 0.15"):
+        run_training(cfg)
