@@ -110,13 +110,17 @@ class CocoDetectionDataset(Dataset):
     def __len__(self) -> int:
         return len(self.images)
 
-    def raw(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Image (H0, W0, 3) uint8, boxes (T, 4) xyxy pixels, labels (T,) COCO category ids."""
-        rgb = read_rgb(self.split_dir / "images" / self.images[i]["file_name"])
+    def boxes(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Boxes (T, 4) xyxy pixels and labels (T,) COCO category ids of image i."""
         anns = self.annotations[i]
         xywh = np.array([a["bbox"] for a in anns], np.float32).reshape(-1, 4)
         boxes = np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], 1)
-        return rgb, boxes, np.array([a["category_id"] for a in anns], np.int64)
+        return boxes, np.array([a["category_id"] for a in anns], np.int64)
+
+    def raw(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Image (H0, W0, 3) uint8, boxes (T, 4) xyxy pixels, labels (T,) COCO category ids."""
+        rgb = read_rgb(self.split_dir / "images" / self.images[i]["file_name"])
+        return rgb, *self.boxes(i)
 
     def ground_truth(self) -> COCO:
         """The split's annotations as a pycocotools COCO (what val/mAP is scored against)."""
@@ -169,20 +173,16 @@ class PartCropDataset(CocoDetectionDataset):
 
     def _window(self, k: int) -> np.ndarray:
         i, j = self.items[k]
-        x, y, w, h = self.annotations[i][j]["bbox"]
         c = self.crops
         jitter = c["shift"] or c["scale"]
         rng = np.random.default_rng([self.seed, k, self.epoch, 1]) if jitter else None
-        return crop_windows(np.array([[x, y, x + w, y + h]]), c["margin"], c["shift"],
-                            c["scale"], rng)[0]
+        return crop_windows(self.boxes(i)[0][j:j + 1], c["margin"], c["shift"], c["scale"],
+                            rng)[0]
 
     def _handles(self, k: int, window: np.ndarray) -> np.ndarray:
         """(T, 4) holdable boxes of crop k in its pixels, clipped, enough of each inside."""
-        i, _ = self.items[k]
-        xywh = np.array([a["bbox"] for a in self.annotations[i] if a["category_id"] == HOLDABLE],
-                        np.float64).reshape(-1, 4)
-        boxes = to_crop(np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], 1), window,
-                        self.crop_size)
+        boxes, labels = self.boxes(self.items[k][0])
+        boxes = to_crop(boxes[labels == HOLDABLE], window, self.crop_size)
         area = np.prod(boxes[:, 2:] - boxes[:, :2], 1)
         clipped = np.clip(boxes, 0, self.crop_size)
         inside = np.prod(np.clip(clipped[:, 2:] - clipped[:, :2], 0, None), 1)
