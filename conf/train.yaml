@@ -4,6 +4,7 @@
 #   vitacman-train experiment=flownet_paper datamodule.dataset=...            (one GPU)
 #   vitacman-train -m experiment=flownet_paper model=flownet,flownet_no_normal seed=0,1,2
 #   vitacman-train ... ckpt_path=outputs/train/runs/<time>/checkpoints/last.ckpt   (resume)
+#   vitacman-train ... init_from=outputs/train/runs/<time>/checkpoints/best.ckpt   (new run, its weights)
 defaults:
   - paths: default
   - hydra: default
@@ -17,6 +18,8 @@ defaults:
 task_name: train
 seed: 0
 ckpt_path: null            # a Lightning checkpoint (last.ckpt) to resume from
+init_from: null            # a checkpoint whose network weights start a new run (fresh optimizer,
+                           # schedule and epoch count): fine-tuning, or more epochs of a finished run
 checkpoint:                # ModelCheckpoint: best (by monitor) and last, in <run dir>/checkpoints
   monitor: val/loss
   mode: min

@@ -92,6 +92,39 @@ def test_resume_from_last(trained, synthetic_dataset, tmp_path):
     assert after["global_step"] > before["global_step"]
 
 
+def test_init_from_starts_a_new_run_from_the_weights(trained, synthetic_dataset, tmp_path):
+    """With lr 0 the new run cannot move its parameters: its best weights are the source's
+    (the batch-norm statistics alone follow the new epoch's batches), its epoch count starts
+    anew."""
+    _, result = trained
+    cfg = compose("train", train_overrides(synthetic_dataset, tmp_path, epochs=1)
+                  + [f"init_from={result.best}", "model.optim.lr=0.0"])
+    started = run_training(cfg)
+    source = torch.load(result.weights, weights_only=True)["model"]
+    new = torch.load(started.weights, weights_only=True)["model"]
+    assert source.keys() == new.keys()
+    for key in (k for k in source if "running_" not in k and "num_batches" not in k):
+        torch.testing.assert_close(new[key], source[key], rtol=0, atol=0, msg=key)
+    assert torch.load(started.last, map_location="cpu", weights_only=True)["epoch"] == 0
+
+
+def test_init_from_is_checked(trained, synthetic_dataset, tmp_path):
+    _, result = trained
+    base = train_overrides(synthetic_dataset, tmp_path, epochs=1)
+    with pytest.raises(ValueError, match="give one of them"):
+        run_training(compose("train", base + [f"init_from={result.best}",
+                                              f"ckpt_path={result.last}"]))
+    with pytest.raises(ValueError, match="init_from .* checkpoint of model 'flownet'"):
+        run_training(compose("train", train_overrides(synthetic_dataset, tmp_path, epochs=1,
+                                                      model="flowbot3d")
+                             + [f"init_from={result.best}"]))
+    with pytest.raises(ValueError, match="does not fit this run's model.net"):
+        run_training(compose("train", base + [f"init_from={result.best}",
+                                              "model.net.in_features=[mask]"]))
+    with pytest.raises(FileNotFoundError, match="init_from"):
+        run_training(compose("train", base + [f"init_from={tmp_path / 'nope.ckpt'}"]))
+
+
 def test_a_checkpoint_of_another_model_is_refused(trained, synthetic_dataset, tmp_path):
     _, result = trained
     cfg = compose("train", train_overrides(synthetic_dataset, tmp_path, model="flowbot3d")

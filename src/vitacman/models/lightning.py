@@ -160,19 +160,25 @@ def export_weights(module: FlowModule, path: str | Path) -> Path:
     return path
 
 
+def read_net_state(path: str | Path) -> tuple[dict | None, dict]:
+    """(the recorded model config or None, the network's state dict) of a Lightning checkpoint,
+    an exported weights file or a released checkpoint (a dict with key `model`)."""
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    if "state_dict" in ckpt and "hyper_parameters" in ckpt:
+        return ckpt["hyper_parameters"]["model"], {
+            k[4:]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
+    if "model" in ckpt:
+        return ckpt.get("config"), ckpt["model"]
+    raise ValueError(f"{path}: neither a Lightning checkpoint nor a dict with key 'model'")
+
+
 def load_flow_model(path: str | Path, model: Mapping | None = None,
                     expect_name: str | None = None) -> torch.nn.Module:
     """A network in eval mode from a Lightning checkpoint, an exported file or a released
     checkpoint (a dict with key `model`; pass its `model` config when it records none).
     ValueError when the file holds another model than `expect_name`."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    if "state_dict" in ckpt and "hyper_parameters" in ckpt:
-        config = ckpt["hyper_parameters"]["model"]
-        state = {k[4:]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
-    elif "model" in ckpt:
-        config, state = ckpt.get("config") or model, ckpt["model"]
-    else:
-        raise ValueError(f"{path}: neither a Lightning checkpoint nor a dict with key 'model'")
+    config, state = read_net_state(path)
+    config = config or model
     if config is None:
         raise ValueError(f"{path}: records no model config; pass model=...")
     name = config.get("name")

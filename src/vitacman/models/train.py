@@ -1,8 +1,9 @@
 """`vitacman-train` for the flow models: a composed config in, checkpoints out.
 
 Writes into `<run dir>/checkpoints/`: `best.ckpt` (lowest `checkpoint.monitor`), `last.ckpt`
-(resume with `ckpt_path=...`), `config.yaml` (the resolved config of the run) and
-`model.pt` (the best weights as `{"model": state_dict, "name", "config"}`).
+(resume with `ckpt_path=...`), `config.yaml` (the resolved config of the run) and `model.pt`
+(the best weights as `{"model": state_dict, "name", "config"}`). `init_from=<checkpoint>`
+starts a new run from a checkpoint's network weights.
 """
 
 from __future__ import annotations
@@ -15,7 +16,12 @@ import lightning.pytorch as pl
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from vitacman.models.lightning import FlowModule, checkpoint_model_name, export_weights
+from vitacman.models.lightning import (
+    FlowModule,
+    checkpoint_model_name,
+    export_weights,
+    read_net_state,
+)
 
 
 @dataclass(frozen=True)
@@ -65,15 +71,30 @@ def log_lightning_once() -> None:
             package.propagate = True
 
 
+def start_from_weights(module: pl.LightningModule, path: str | Path) -> None:
+    """Load the network weights of checkpoint `path` into `module.net` (a fine-tune, or more
+    epochs under a fresh schedule); ValueError when a parameter is missing or of another shape."""
+    _, state = read_net_state(path)
+    try:
+        module.net.load_state_dict(state)
+    except RuntimeError as err:
+        raise ValueError(f"init_from {path} does not fit this run's model.net: {err}") from None
+
+
 def run_training(cfg: DictConfig) -> TrainResult:
     """Train `cfg.model` on `cfg.datamodule`; FileNotFoundError / ValueError on bad input."""
-    ckpt_path = cfg.get("ckpt_path")
-    if ckpt_path is not None:
-        if not Path(ckpt_path).is_file():
-            raise FileNotFoundError(f"ckpt_path {ckpt_path} does not exist")
-        found = checkpoint_model_name(ckpt_path)
+    ckpt_path, init_from = cfg.get("ckpt_path"), cfg.get("init_from")
+    if ckpt_path is not None and init_from is not None:
+        raise ValueError("ckpt_path resumes a run (weights, optimizer, schedule, epoch) and "
+                         "init_from starts a new one from a run's weights: give one of them")
+    for key, path in (("ckpt_path", ckpt_path), ("init_from", init_from)):
+        if path is None:
+            continue
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"{key} {path} does not exist")
+        found = checkpoint_model_name(path)
         if found != cfg.model.name:
-            raise ValueError(f"ckpt_path {ckpt_path} is a checkpoint of model {found!r}, "
+            raise ValueError(f"{key} {path} is a checkpoint of model {found!r}, "
                              f"this run trains {cfg.model.name!r}")
     detector = cfg.model.get("kind") == "detector"
     if detector != cfg.datamodule.get("_target_", "").endswith("DetectionDataModule"):
@@ -92,6 +113,8 @@ def run_training(cfg: DictConfig) -> TrainResult:
     datamodule = instantiate(cfg.datamodule)
     datamodule.setup("fit")
     module = build_module(cfg)
+    if init_from is not None:
+        start_from_weights(module, init_from)
 
     run_dir = Path(cfg.paths.run_dir)
     ckpt_dir = run_dir / "checkpoints"
