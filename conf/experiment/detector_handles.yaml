@@ -4,7 +4,9 @@
 # data.detection.PartCropDataset: the part's longer side plus a 15% margin each way, jittered
 # in training as detected boxes are), where the handles' median shorter side is 13 px
 # instead of 5 px at 256x192. At evaluation the part detector (experiment=detector_cpu) finds the movable parts:
-#   vitacman-train experiment=detector_handles
+#   vitacman-train experiment=detector_handles                       (53 min; test mAP 0.182)
+#   vitacman-train experiment=detector_handles init_from=<that run>/checkpoints/best.ckpt \
+#       trainer.max_epochs=6 'trainer.max_time="00:01:50:00"'        (1 h 50 min more; 0.254)
 #   vitacman-eval eval=detection eval.checkpoint=<detector_cpu run>/checkpoints/best.ckpt \
 #       eval.handle_checkpoint=<this run>/checkpoints/best.ckpt eval.dataset=<det20_512 root>
 # det120_512 and det20_512 are built as conf/experiment/detector_hires.yaml shows.
