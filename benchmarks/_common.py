@@ -27,13 +27,7 @@ def build_config(index: Path, root: Path, *overrides: str) -> tuple[dict, dict]:
 
 def timed(fn, repeats: int) -> float:
     """Median seconds of `repeats` calls of fn, after one warm-up call."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return timed_together({"fn": fn}, repeats)["fn"]
 
 
 def timed_together(fns: dict, repeats: int) -> dict:
