@@ -42,6 +42,7 @@ net:
     nms_iou: 0.7
     top_k: 100
     max_detections: 50
+    hflip_tta: false            # test-time augmentation: the mirrored image's queries join in
 loss:                           # SetCriterion: focal class + L1 + GIoU, per decoder layer
   weight_class: 2.0
   weight_bbox: 5.0

@@ -3,7 +3,9 @@
 The image (H, W, 3) uint8 is resized to the network's `image_size`; boxes come back in the
 input image's pixels (xyxy, x right, y down). Post-processing (`model.net.postprocess`, each
 overridable): the `top_k` best (query, class) scores of the sigmoid outputs, those at or above
-`score_threshold`, class-wise NMS at `nms_iou`, at most `max_detections`.
+`score_threshold`, class-wise NMS at `nms_iou`, at most `max_detections`. With `hflip_tta`
+(test-time augmentation) the network also sees the mirrored image; its queries, mirrored back,
+join the image's own before the top-k and NMS (twice the network time).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from vitacman.models.detector.net import DetectorNet, build_detector
 from vitacman.perception.detections import Detections
 
 DEFAULT_POSTPROCESS = {"score_threshold": 0.3, "nms_iou": 0.7, "top_k": 100,
-                       "max_detections": 50}
+                       "max_detections": 50, "hflip_tta": False}
 
 
 def postprocess(logits: torch.Tensor, boxes: torch.Tensor, image_size: tuple[int, int],
@@ -44,6 +46,17 @@ def postprocess(logits: torch.Tensor, boxes: torch.Tensor, image_size: tuple[int
                       scores[kept].numpy().astype(np.float32), (int(height), int(width)))
 
 
+def merge_mirrored(logits: torch.Tensor, boxes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Logits (2B, Q, C) and boxes (2B, Q, 4) (normalised cxcywh) of B images followed by their
+    mirror images -> (B, 2Q, C), (B, 2Q, 4): each image's queries, then its mirror's, mirrored
+    back (cx -> 1 - cx)."""
+    half = logits.shape[0] // 2
+    mirrored = boxes[half:].clone()
+    mirrored[..., 0] = 1.0 - mirrored[..., 0]
+    return (torch.cat([logits[:half], logits[half:]], dim=1),
+            torch.cat([boxes[:half], mirrored], dim=1))
+
+
 def to_network_input(rgb: np.ndarray, image_size: tuple[int, int]) -> torch.Tensor:
     """(H, W, 3) uint8 -> (3, h, w) float in [0, 1] at image_size (W, H) of the network."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
@@ -65,8 +78,12 @@ class Detector:
     @torch.no_grad()
     def predict_batch(self, images: Sequence[np.ndarray]) -> list[Detections]:
         batch = torch.stack([to_network_input(im, self.net.image_size) for im in images])
+        if self.settings["hflip_tta"]:
+            batch = torch.cat([batch, batch.flip(-1)])
         out = self.net(batch.to(self.device))
         logits, boxes = out["logits"][-1].cpu(), out["boxes"][-1].cpu()
+        if self.settings["hflip_tta"]:
+            logits, boxes = merge_mirrored(logits, boxes)
         return [postprocess(logits[i], boxes[i], im.shape[:2], self.settings)
                 for i, im in enumerate(images)]
 
