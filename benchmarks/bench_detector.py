@@ -8,7 +8,8 @@ detector (smoke's model on the image, experiment=detector_handles' on 192x192 cr
 Prints inference milliseconds per image (batch 1, median of repeats, the models in turn, including
 post-processing), training images per second (forward + set loss with Hungarian matching +
 backward + AdamW on batches of `--batch` images with 4 boxes each), parameter counts, and the
-ratios hires/smoke, paper/smoke and cascade/smoke measured in the same run.
+ratios hires/smoke, paper/smoke, cascade/smoke and smoke with `hflip_tta` (the mirrored image
+too) / smoke, measured in the same run.
 
     python benchmarks/bench_detector.py [--batch 2] [--repeats 5] [--threads N] [--parts 4]
 """
@@ -16,6 +17,8 @@ ratios hires/smoke, paper/smoke and cascade/smoke measured in the same run.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -50,13 +53,22 @@ def cascade_inference(parts: int):
     return (lambda: cascade.predict(rgb)), searched
 
 
-def prepare(size: str, batch: int) -> tuple:
-    """(inference call, training step, parameters in millions, "WxH") of one model."""
+class BenchModel(NamedTuple):
+    infer: Callable[[], None]            # one image through Detector.predict
+    infer_tta: Callable[[], None]        # the same with hflip_tta
+    step: Callable[[], None]             # one training step on a batch
+    params_m: float                      # parameters, millions
+    size: str                            # "WxH"
+
+
+def prepare(size: str, batch: int) -> BenchModel:
+    """The calls and figures of one model."""
     model = model_config(size)
     net = build_detector(model["net"])
     width, height = model["net"]["image_size"]
     rgb = np.random.default_rng(0).integers(0, 255, (height, width, 3), dtype=np.uint8)
     detector = Detector(net, model["net"]["postprocess"])
+    mirrored = Detector(net, {**model["net"]["postprocess"], "hflip_tta": True})
     criterion = SetCriterion(**model["loss"])
     opt = torch.optim.AdamW(net.parameters(), lr=1e-4)
     images = torch.rand(batch, 3, height, width)
@@ -64,9 +76,9 @@ def prepare(size: str, batch: int) -> tuple:
                           [0.42, 0.5, 0.03, 0.15], [0.58, 0.5, 0.03, 0.15]])
     targets = [{"labels": torch.tensor([1, 1, 0, 0]), "boxes": boxes} for _ in range(batch)]
 
-    def infer():
+    def infer(predictor=detector):
         net.eval()
-        detector.predict(rgb)
+        predictor.predict(rgb)
 
     def step():
         net.train()
@@ -74,7 +86,8 @@ def prepare(size: str, batch: int) -> tuple:
         criterion(net(images), targets)["loss"].backward()
         opt.step()
 
-    return infer, step, sum(p.numel() for p in net.parameters()) / 1e6, f"{width}x{height}"
+    return BenchModel(infer, lambda: infer(mirrored), step,
+                      sum(p.numel() for p in net.parameters()) / 1e6, f"{width}x{height}")
 
 
 def main() -> None:
@@ -88,10 +101,10 @@ def main() -> None:
         torch.set_num_threads(args.threads)
     models = {size: prepare(size, args.batch) for size in SIZES}
     cascade, crops = cascade_inference(args.parts)
-    infer = timed_together({**{size: m[0] for size, m in models.items()}, "cascade": cascade},
-                           args.repeats)
-    train = timed_together({size: m[1] for size, m in models.items()}, args.repeats)
-    results = {size: {"params_M": m[2], "size": m[3], "infer_ms": 1e3 * infer[size],
+    infer = timed_together({**{size: m.infer for size, m in models.items()}, "cascade": cascade,
+                            "smoke_tta": models["smoke"].infer_tta}, args.repeats)
+    train = timed_together({size: m.step for size, m in models.items()}, args.repeats)
+    results = {size: {"params_M": m.params_m, "size": m.size, "infer_ms": 1e3 * infer[size],
                       "train_img_s": args.batch / train[size]} for size, m in models.items()}
     print(f"detector benchmark ({torch.get_num_threads()} threads, batch {args.batch})")
     for size, r in results.items():
@@ -106,6 +119,8 @@ def main() -> None:
               f"throughput {r['train_img_s'] / s['train_img_s']:.2f}x, parameters "
               f"{r['params_M'] / s['params_M']:.1f}x")
     print(f"  cascade/smoke: inference {1e3 * infer['cascade'] / s['infer_ms']:.1f}x")
+    print(f"  smoke with hflip_tta / smoke: inference "
+          f"{1e3 * infer['smoke_tta'] / s['infer_ms']:.1f}x")
 
 
 if __name__ == "__main__":

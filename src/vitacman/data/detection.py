@@ -266,15 +266,15 @@ class DetectionDataModule(pl.LightningDataModule):
                 raise ValueError(f"{ds.annotation_file} has no "
                                  + ("movable parts to crop" if self.crops else "images"))
 
-    def _loader(self, ds: Dataset, shuffle: bool) -> DataLoader:
-        # training workers start anew each epoch with the dataset's current epoch (its
-        # augmentation draws); persistent ones would keep the first epoch's copy
-        return DataLoader(ds, batch_size=self.batch_size, shuffle=shuffle,
+    def _loader(self, ds: Dataset, train: bool) -> DataLoader:
+        """Training: shuffled, and workers start anew each epoch with the dataset's current
+        epoch (its augmentation draws; persistent ones would keep the first epoch's copy)."""
+        return DataLoader(ds, batch_size=self.batch_size, shuffle=train,
                           num_workers=self.num_workers, collate_fn=collate_detection,
-                          persistent_workers=self.num_workers > 0 and not shuffle)
+                          persistent_workers=self.num_workers > 0 and not train)
 
     def train_dataloader(self) -> DataLoader:
-        return self._loader(self.train_set, True)
+        return self._loader(self.train_set, train=True)
 
     def val_dataloader(self) -> DataLoader:
-        return self._loader(self.val_set, False)
+        return self._loader(self.val_set, train=False)
