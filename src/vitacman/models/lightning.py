@@ -23,6 +23,7 @@ import lightning.pytorch as pl
 import numpy as np
 import torch
 
+from vitacman.models.checkpoints import read_net_state
 from vitacman.models.flowbot3d import build_flowbot3d
 from vitacman.models.flownet import build_flownet
 from vitacman.models.losses import (
@@ -144,32 +145,12 @@ class FlowModule(pl.LightningModule):
 
 
 # --- checkpoints ------------------------------------------------------------------------------
-def checkpoint_model_name(path: str | Path) -> str | None:
-    """The model name recorded in a Lightning checkpoint or an exported weights file."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    if "hyper_parameters" in ckpt:
-        return ckpt["hyper_parameters"]["model"].get("name")
-    return ckpt.get("name")
-
-
 def export_weights(module: FlowModule, path: str | Path) -> Path:
     """Write {"model": state_dict, "name", "config"}: the released-checkpoint format."""
     path = Path(path)
     torch.save({"model": module.net.state_dict(), "name": module.model_name,
                 "config": dict(module.hparams["model"])}, path)
     return path
-
-
-def read_net_state(path: str | Path) -> tuple[dict | None, dict]:
-    """(the recorded model config or None, the network's state dict) of a Lightning checkpoint,
-    an exported weights file or a released checkpoint (a dict with key `model`)."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    if "state_dict" in ckpt and "hyper_parameters" in ckpt:
-        return ckpt["hyper_parameters"]["model"], {
-            k[4:]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
-    if "model" in ckpt:
-        return ckpt.get("config"), ckpt["model"]
-    raise ValueError(f"{path}: neither a Lightning checkpoint nor a dict with key 'model'")
 
 
 def load_flow_model(path: str | Path, model: Mapping | None = None,

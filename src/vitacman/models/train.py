@@ -16,12 +16,8 @@ import lightning.pytorch as pl
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from vitacman.models.lightning import (
-    FlowModule,
-    checkpoint_model_name,
-    export_weights,
-    read_net_state,
-)
+from vitacman.models.checkpoints import checkpoint_model_name, read_net_state
+from vitacman.models.lightning import FlowModule, export_weights
 
 
 @dataclass(frozen=True)

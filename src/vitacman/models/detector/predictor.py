@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 import torch
 
+from vitacman.models.checkpoints import read_net_state
 from vitacman.models.detector.box_ops import batched_nms, cxcywh_to_xyxy
 from vitacman.models.detector.net import DetectorNet, build_detector
 from vitacman.perception.detections import Detections
@@ -97,14 +98,9 @@ def read_detector_checkpoint(path: str | Path) -> tuple[dict, dict]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"detector checkpoint {path} does not exist")
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    if "state_dict" in ckpt and "hyper_parameters" in ckpt:
-        config = ckpt["hyper_parameters"]["model"]
-        state = {k[4:]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
-    elif "model" in ckpt and "config" in ckpt:
-        config, state = ckpt["config"], ckpt["model"]
-    else:
-        raise ValueError(f"{path}: neither a Lightning checkpoint nor an exported model.pt")
+    config, state = read_net_state(path)
+    if config is None:
+        raise ValueError(f"{path}: records no model config (a detector checkpoint does)")
     if config.get("kind") != "detector":
         raise ValueError(f"{path}: a checkpoint of model {config.get('name')!r} "
                          f"(kind {config.get('kind')!r}), not a detector")
