@@ -339,7 +339,12 @@ def test_a_learned_detector_checkpoint_runs_through_the_pipeline(capture, frame,
     cascade = make_detector({"name": "learned", "checkpoint": str(checkpoint),
                              "handle_checkpoint": str(handles),
                              "cascade": {"part_score_threshold": 0.0}})
-    assert cascade.margin == 0.15
+    assert cascade.margin == 0.15 and not cascade.parts.settings["hflip_tta"]
+    mirrored = make_detector({"name": "learned", "checkpoint": str(checkpoint),
+                              "handle_checkpoint": str(handles), "hflip_tta": True})
+    assert mirrored.parts.settings["hflip_tta"] and mirrored.handles.settings["hflip_tta"]
+    assert make_detector({"name": "learned", "checkpoint": str(checkpoint),
+                          "hflip_tta": True}).settings["hflip_tta"]
     two_stage = cascade.predict(frame.rgb)
     assert two_stage.image_size == (height, width) and (two_stage.labels == HOLDABLE).any()
     assert (two_stage.boxes_xyxy[:, [0, 2]] <= width).all()

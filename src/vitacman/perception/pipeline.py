@@ -210,14 +210,15 @@ def make_detector(cfg: Mapping, ground_truth=None):
     if not path.is_file():
         raise FileNotFoundError(f"detector checkpoint {path} does not exist")
     device = cfg.get("device", "cpu")
+    postprocess = {"hflip_tta": bool(cfg.get("hflip_tta", False))}
     if cfg.get("handle_checkpoint"):
         from vitacman.models.detector.cascade import load_cascade
 
-        return load_cascade(path, Path(cfg["handle_checkpoint"]), device,
+        return load_cascade(path, Path(cfg["handle_checkpoint"]), device, postprocess,
                             settings=cfg.get("cascade"))
     from vitacman.models.detector import load_detector
 
-    return load_detector(path, device=device)
+    return load_detector(path, device, postprocess)
 
 
 def make_direction_stage(cfg: Mapping, ground_truth=None, flow_delta: float = 0.02

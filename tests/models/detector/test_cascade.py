@@ -118,10 +118,12 @@ def test_cascade_checkpoints_load_and_evaluate(tmp_path):
     cfg = compose("eval", ["eval=detection", f"eval.checkpoint={parts}",
                            f"eval.handle_checkpoint={handles}", f"eval.dataset={root}",
                            "eval.progress=false", "eval.grid_images=2",
-                           "eval.cascade.part_score_threshold=0.0"])
+                           "eval.cascade.part_score_threshold=0.0", "eval.hflip_tta=true"])
     run_eval(cfg, tmp_path / "out")
     results = json.loads((tmp_path / "out" / "results.json").read_text())
     assert results["handle_checkpoint"] == str(handles) and results["images"] == 3
+    assert results["postprocess"]["parts"]["hflip_tta"]
+    assert results["postprocess"]["handles"]["hflip_tta"]
     assert results["postprocess"]["margin"] == 0.2
     detections = json.loads((tmp_path / "out" / "detections.json").read_text())
     assert {d["category_id"] for d in detections} == {HOLDABLE, MOVABLE}
