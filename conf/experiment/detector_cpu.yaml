@@ -10,6 +10,9 @@
 #       dataset.views_per_object=12 dataset.max_points=2048 'dataset.splits=[train,val]' \
 #       render.width=256 render.height=192
 #   vitacman-train experiment=detector_cpu      (evaluate on det20's test split: the README)
+# then 7 more epochs from its weights under a new cosine (1 h 31 min; val 0.201 -> 0.236), the
+# two-stage detector's part stage in the README's best row:
+#   vitacman-train experiment=detector_cpu init_from=<that run>/checkpoints/best.ckpt trainer.max_epochs=7
 defaults:
   - detector_smoke
 
