@@ -3,6 +3,6 @@
 name: learned
 checkpoint: null      # a vitacman-train model=detector checkpoint (best.ckpt or model.pt)
 device: cpu
-hflip_tta: false          # true: the mirrored image too (2x the network time; val mAP +0.009)
+hflip_tta: false          # true: the mirrored image too (2x the batch; the README has its figures)
 handle_checkpoint: null   # experiment=detector_handles' checkpoint: handles found on part crops
 cascade: {}               # its settings (models/detector/cascade.py DEFAULT_CASCADE)

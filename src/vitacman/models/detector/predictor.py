@@ -5,7 +5,7 @@ input image's pixels (xyxy, x right, y down). Post-processing (`model.net.postpr
 overridable): the `top_k` best (query, class) scores of the sigmoid outputs, those at or above
 `score_threshold`, class-wise NMS at `nms_iou`, at most `max_detections`. With `hflip_tta`
 (test-time augmentation) the network also sees the mirrored image; its queries, mirrored back,
-join the image's own before the top-k and NMS (twice the network time).
+join the image's own before the top-k and NMS (a batch twice as large).
 """
 
 from __future__ import annotations
