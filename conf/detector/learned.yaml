@@ -3,6 +3,6 @@
 name: learned
 checkpoint: null      # a vitacman-train model=detector checkpoint (best.ckpt or model.pt)
 device: cpu
-hflip_tta: false          # true: the mirrored image too (2x the batch; the README has its figures)
+hflip_tta: null           # true: the mirrored image too (2x the batch); null: as the checkpoint records
 handle_checkpoint: null   # experiment=detector_handles' checkpoint: handles found on part crops
 cascade: {}               # its settings (models/detector/cascade.py DEFAULT_CASCADE)

@@ -16,7 +16,7 @@ cascade:                      # its settings (models/detector/cascade.py)
 dataset: ${paths.data_dir}/datasets/smoke_procedural_seed${seed}   # a vitacman-build root
 split: test                   # the held-out categories
 score_threshold: 0.01         # detections kept for AP (COCO wants the whole PR curve)
-hflip_tta: false              # true: each detector also sees the mirrored image (2x the batch)
+hflip_tta: null               # true: each detector also sees the mirrored image (2x the batch); null: as recorded
 batch_size: 8
 device: cpu
 progress: true

@@ -345,6 +345,12 @@ def test_a_learned_detector_checkpoint_runs_through_the_pipeline(capture, frame,
     assert mirrored.parts.settings["hflip_tta"] and mirrored.handles.settings["hflip_tta"]
     assert make_detector({"name": "learned", "checkpoint": str(checkpoint),
                           "hflip_tta": True}).settings["hflip_tta"]
+    recorded = export_weights(DetectorModule(model={"name": "detector", "kind": "detector", "net": {
+        **net, "postprocess": {**net["postprocess"], "hflip_tta": True}}}), tmp_path / "tta.pt")
+    assert make_detector({"name": "learned", "checkpoint": str(recorded),
+                          "hflip_tta": None}).settings["hflip_tta"]     # null: as recorded
+    assert not make_detector({"name": "learned", "checkpoint": str(recorded),
+                              "hflip_tta": False}).settings["hflip_tta"]
     two_stage = cascade.predict(frame.rgb)
     assert two_stage.image_size == (height, width) and (two_stage.labels == HOLDABLE).any()
     assert (two_stage.boxes_xyxy[:, [0, 2]] <= width).all()

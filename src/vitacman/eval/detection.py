@@ -166,18 +166,20 @@ def evaluate_detector(checkpoint: Path, dataset: Path, split: str, score_thresho
                       batch_size: int = 8, progress: bool = True, device: str = "cpu",
                       mask: dict | None = None, mask_score_threshold: float = 0.3,
                       handle_checkpoint: Path | None = None, cascade: dict | None = None,
-                      hflip_tta: bool = False) -> tuple[dict, list[dict], dict, COCO, Path]:
+                      hflip_tta: bool | None = None) -> tuple[dict, list[dict], dict, COCO, Path]:
     """(results.json content, COCO box results, Detections per image, the ground truth, the
     split folder); `mask`: a `mask` group config to score masks too (None: boxes only);
     `handle_checkpoint`: the handle detector of the two-stage detector (`cascade`: its
     settings), `checkpoint` then gives the movable parts; `hflip_tta`: every detector also sees
-    the mirrored images (`models.detector.predictor`)."""
+    the mirrored images (`models.detector.predictor`; None: as each checkpoint records)."""
     split_dir = coco_split_dir(dataset, split)
     with contextlib.redirect_stdout(io.StringIO()):
         gt = COCO(str(split_dir / "annotations.json"))
     if not gt.getImgIds():
         raise ValueError(f"{split_dir / 'annotations.json'} has no images")
-    low = {"score_threshold": score_threshold, "hflip_tta": bool(hflip_tta)}
+    low = {"score_threshold": score_threshold}
+    if hflip_tta is not None:
+        low["hflip_tta"] = bool(hflip_tta)
     if handle_checkpoint is None:
         detector = load_detector(checkpoint, device, low)
     else:
@@ -218,7 +220,7 @@ def run_eval(cfg, out_dir: Path) -> str:
         Path(e.checkpoint), Path(e.dataset), e.split, float(e.score_threshold),
         int(e.batch_size), bool(e.progress), str(e.device), mask, float(e.mask_score_threshold),
         handles, OmegaConf.to_container(e.cascade, resolve=True) if e.get("cascade") else None,
-        bool(e.get("hflip_tta", False)))
+        e.get("hflip_tta"))
     out_dir = Path(out_dir)
     table = markdown_table(summary)
     paths = [write_json_atomic(out_dir / "results.json", summary),

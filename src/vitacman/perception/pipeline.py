@@ -210,7 +210,8 @@ def make_detector(cfg: Mapping, ground_truth=None):
     if not path.is_file():
         raise FileNotFoundError(f"detector checkpoint {path} does not exist")
     device = cfg.get("device", "cpu")
-    postprocess = {"hflip_tta": bool(cfg.get("hflip_tta", False))}
+    postprocess = ({} if cfg.get("hflip_tta") is None
+                   else {"hflip_tta": bool(cfg["hflip_tta"])})
     if cfg.get("handle_checkpoint"):
         from vitacman.models.detector.cascade import load_cascade
 
