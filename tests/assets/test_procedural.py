@@ -10,6 +10,7 @@ import pytest
 from vitacman.assets import CATEGORIES, load_object
 from vitacman.assets.kinematics import rest_link_poses
 from vitacman.assets.urdf import read_urdf
+from vitacman.config import compose
 from vitacman.geometry import joint_transform
 
 from .conftest import OBJECTS_PER_CATEGORY
@@ -260,3 +261,37 @@ def test_loads_with_its_visuals_and_colours(generated, render_ready):
                 obj = np.unique(np.round(obj_vertices(folder / ref.filename), 5), axis=0)
                 ours = np.unique(np.round(part.vertices.astype(float), 5), axis=0)
                 np.testing.assert_allclose(ours, obj, atol=1e-5)
+
+
+@pytest.mark.parametrize("hinge", ["bottom", "top"])
+def test_flap_doors_turn_about_a_horizontal_edge_with_the_handle_opposite(
+    generator_ranges, tmp_path, hinge
+):
+    """assets/storage_furniture=varied's flap doors: a drop-front (bottom hinge) or lift-up
+    (top hinge) door turns about a horizontal axis along its hinge edge, opens outwards (-x,
+    and down or up), and carries its handle near the other edge."""
+    varied = compose("assets", ["assets/storage_furniture=varied"]).assets.generator
+    assert generator_ranges["storage_furniture"]["row"]["flap_door"] == 0  # default objects kept
+    assert varied.storage_furniture.row.flap_door > 0
+    ranges = {**generator_ranges}
+    ranges["storage_furniture"] = {
+        **ranges["storage_furniture"], "row": {"flap_door": 1}, "flap_hinge": {hinge: 1}
+    }
+    for index in range(3):
+        _, folder = make_object(ranges, "storage_furniture", index, tmp_path / f"f{index}")
+        model = load_object(folder)
+        meshes = link_meshes(folder, read_urdf(model.urdf_path))
+        assert {p.joint_type for p in model.movable_parts} == {"revolute"}
+        for part in model.movable_parts:
+            assert abs(part.axis[1]) == pytest.approx(1.0)
+            door = np.vstack(meshes[part.link])
+            edge = door[:, 2].min() if hinge == "bottom" else door[:, 2].max()
+            assert part.origin[2] == pytest.approx(edge, abs=0.03)
+            (handle,) = model.handles_of(part.part_id)
+            handle_z = np.vstack(meshes[handle.links[0]])[:, 2].mean()
+            assert (handle_z - door[:, 2].mean()) * (1 if hinge == "bottom" else -1) > 0
+            q = open_amount(part.lower, part.upper)
+            T = joint_transform("revolute", np.array(part.axis), np.array(part.origin), q)
+            moved = (door @ T[:3, :3].T + T[:3, 3]).mean(axis=0) - door.mean(axis=0)
+            assert moved[0] < 0 and moved[2] * (1 if hinge == "top" else -1) > 0
+        SapienObject(model.urdf_path)

@@ -9,12 +9,16 @@ base: {plinth: 2, feet: 1, none: 1}
 base_height: [0.04, 0.12]
 rows: [1, 4]
 row_min_height: 0.14
-row: {drawer: 3, single_door: 2, double_door: 2, sliding_doors: 0.5, open: 1}
+# flap_door (a drop-front or lift-up door) is off here, so that existing seeds keep their
+# objects; assets/storage_furniture=varied turns it on
+row: {drawer: 3, single_door: 2, double_door: 2, sliding_doors: 0.5, open: 1, flap_door: 0}
 drawers_per_row: [1, 3]
 drawer_min_width: 0.25
 shelves: [0, 2]                  # shelves behind a door row or in an open row
 hinge_side: {left: 1, right: 1}
 handles: {bar: 3, knob: 2, edge: 1}
 door_upper: [1.4, 2.0]
+flap_hinge: {bottom: 1, top: 1}  # a flap door's hinge edge: drop-front or lift-up
+flap_upper: [1.2, 1.57]
 drawer_extension: [0.6, 0.9]     # of the drawer depth
 sliding_overlap: [0.02, 0.05]

@@ -21,6 +21,7 @@ _ROW_WEIGHT = {
     "double_door": 2.5,
     "sliding_doors": 2.5,
     "open": 1.5,
+    "flap_door": 1.5,
 }
 _X, _Y, _Z = unit(0), unit(1), unit(2)
 
@@ -53,8 +54,12 @@ def _overlay(x_front: float, y: tuple, z: tuple, t: float, gap: float, thickness
     return lo, hi
 
 
-def _door(P: Parts, p: Mapping, lo, hi, hinge: str, material: str = "front") -> str:
-    door = P.hinged_panel(BODY, lo, hi, hinge, P.s.uniform(p["door_upper"]), material)
+def _door(
+    P: Parts, p: Mapping, lo, hi, hinge: str, material: str = "front", upper: str = "door_upper"
+) -> str:
+    """A door lo..hi turning about its `hinge` edge up to a draw from `p[upper]`, its handle
+    near the opposite edge."""
+    door = P.hinged_panel(BODY, lo, hi, hinge, P.s.uniform(p[upper]), material)
     P.panel_handle(door, lo, hi, OPPOSITE[hinge], p["handles"], length=p.get("handle_length"))
     return door
 
@@ -132,6 +137,8 @@ def storage_furniture(P: Parts, p: Mapping) -> None:
             mid = (f_lo[1] + f_hi[1]) / 2
             _door(P, p, f_lo, np.array([f_hi[0], mid - g / 2, f_hi[2]]), "right")
             _door(P, p, np.array([f_lo[0], mid + g / 2, f_lo[2]]), f_hi, "left")
+        elif layout == "flap_door":
+            _door(P, p, f_lo, f_hi, s.choice(p["flap_hinge"]), upper="flap_upper")
         elif layout == "sliding_doors":
             _sliding_doors(P, p, f_lo, f_hi, ft)
         _shelves(P, cav_lo, cav_hi, z[0], z[1], s.integer(p["shelves"]), t)
