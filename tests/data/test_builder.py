@@ -60,21 +60,29 @@ def test_tiny_build_writes_shards_coco_and_manifest(asset_index, tmp_path):
                 assert (tmp_path / "coco" / split / "images" / image["file_name"]).exists()
 
 
+def read_samples(root: Path, n_shards: int) -> dict:
+    samples = {}
+    for shard in range(n_shards):
+        with ShardReader(shard_paths(root, shard)[0]) as reader:
+            samples.update((s["sample_id"], s) for s in (reader[i] for i in range(len(reader))))
+    return samples
+
+
 def test_same_config_gives_the_same_samples(asset_index, tmp_path):
+    """Another shard layout, or a build of the test split alone, renders the same views."""
     dataset_a, render = tiny(asset_index, tmp_path / "a", n_shards=1)
-    dataset_b, _ = tiny(asset_index, tmp_path / "b", n_shards=2)  # other shard layout
-    run_build(dataset_a, render, seed=0, shard=None, progress=False)
-    run_build(dataset_b, render, seed=0, shard=None, progress=False)
-    a = {}
-    with ShardReader(shard_paths(tmp_path / "a", 0)[0]) as reader:
-        for i in range(len(reader)):
-            a[reader[i]["sample_id"]] = reader[i]
-    for shard in range(2):
-        with ShardReader(shard_paths(tmp_path / "b", shard)[0]) as reader:
-            for i in range(len(reader)):
-                s = reader[i]
-                np.testing.assert_array_equal(s["points"], a[s["sample_id"]]["points"])
-                np.testing.assert_array_equal(s["flows"], a[s["sample_id"]]["flows"])
+    dataset_b, _ = tiny(asset_index, tmp_path / "b", n_shards=2)
+    dataset_c, _ = tiny(asset_index, tmp_path / "c", n_shards=1, splits="[test]")
+    for dataset in (dataset_a, dataset_b, dataset_c):
+        run_build(dataset, render, seed=0, shard=None, progress=False)
+    a = read_samples(tmp_path / "a", 1)
+    b = read_samples(tmp_path / "b", 2)
+    c = read_samples(tmp_path / "c", 1)
+    assert sorted(b) == sorted(a) and c and set(c) < set(a)
+    assert {s["split"] for s in c.values()} == {"test"}
+    for sample_id, s in [*b.items(), *c.items()]:
+        np.testing.assert_array_equal(s["points"], a[sample_id]["points"])
+        np.testing.assert_array_equal(s["flows"], a[sample_id]["flows"])
 
 
 def test_interrupted_build_resumes_without_duplicates(asset_index, tmp_path, monkeypatch):

@@ -9,8 +9,9 @@ Layout under the dataset root:
     manifest.json             the merge of every summary (counts, skips, failures, seconds)
 
 Objects are dealt to shards round-robin in index order, so a shard is an independent job
-(`vitacman-build -m shard=0,1,2,3`). Each object's views come from its own seeded generator,
-so a sample does not depend on which shard or machine renders it. A stopped build resumes:
+(`vitacman-build -m shard=0,1,2,3`). Each object's views come from its own generator, seeded
+by the build seed and the object's id, so a sample does not depend on which shard or machine
+renders it, nor on which other objects or splits the build selects. A stopped build resumes:
 finished shards are kept, an unfinished one is rebuilt from scratch.
 """
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,13 +78,18 @@ def shard_paths(root: Path, shard: int) -> tuple[Path, Path]:
     return root / "shards" / f"shard_{shard:04d}.h5", root / "shards" / f"shard_{shard:04d}.json"
 
 
-def _render_object(entry: IndexEntry, index: int, settings: BuildSettings, seed: int,
+def object_rng(seed: int, object_id: str) -> np.random.Generator:
+    """The generator of one object's views: the build seed and a stable hash of its id."""
+    return np.random.default_rng([seed, zlib.crc32(object_id.encode())])
+
+
+def _render_object(entry: IndexEntry, settings: BuildSettings, seed: int,
                    bar: tqdm) -> tuple[list[dict], list[dict]]:
     """All views of one object: (samples, skipped views). Raises on a broken object."""
     from vitacman import sim
 
     model = entry.model
-    rng = np.random.default_rng([seed, index])
+    rng = object_rng(seed, model.object_id)
     scene = sim.ArticulatedScene(model, sim.RenderSettings(**settings.render))
     scene.set_lighting(rng, settings.ambient, settings.light_intensity)
     if settings.randomize_materials:
@@ -126,16 +133,16 @@ def build_shard(entries: Sequence[IndexEntry], shard: int, root: Path,
 
     sim.check_rendering()
     sim.configure_renderer(sim.RenderSettings(**settings.render))
-    mine = [(i, e) for i, e in enumerate(entries) if i % settings.n_shards == shard]
+    mine = entries[shard::settings.n_shards]
     start = time.perf_counter()
     samples, skipped, failures = [], [], []
     with contextlib.ExitStack() as stack:
         writer, coco = None, {}
         bar = stack.enter_context(tqdm(total=len(mine) * settings.views_per_object,
                                        desc=f"shard {shard}", unit="view", disable=not progress))
-        for index, entry in mine:
+        for entry in mine:
             try:
-                views, skips = _render_object(entry, index, settings, seed, bar)
+                views, skips = _render_object(entry, settings, seed, bar)
             except Exception as err:  # a broken object must not stop the build
                 failures.append({"object_id": entry.model.object_id,
                                  "error": f"{type(err).__name__}: {err}"})
