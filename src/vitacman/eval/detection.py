@@ -162,7 +162,7 @@ def prediction_grid(split_dir: Path, gt: COCO, per_image: dict[int, Detections],
     return grid
 
 
-def evaluate_detector(checkpoint: Path, dataset: Path, split: str, score_threshold: float,
+def evaluate_detector(checkpoint: Path, dataset: Path, split: str, *, score_threshold: float,
                       batch_size: int = 8, progress: bool = True, device: str = "cpu",
                       mask: dict | None = None, mask_score_threshold: float = 0.3,
                       handle_checkpoint: Path | None = None, cascade: dict | None = None,
@@ -217,10 +217,12 @@ def run_eval(cfg, out_dir: Path) -> str:
     mask = OmegaConf.to_container(e.mask, resolve=True) if e.mask_stage else None
     handles = Path(e.handle_checkpoint) if e.get("handle_checkpoint") else None
     summary, results, per_image, gt, split_dir = evaluate_detector(
-        Path(e.checkpoint), Path(e.dataset), e.split, float(e.score_threshold),
-        int(e.batch_size), bool(e.progress), str(e.device), mask, float(e.mask_score_threshold),
-        handles, OmegaConf.to_container(e.cascade, resolve=True) if e.get("cascade") else None,
-        e.get("hflip_tta"))
+        Path(e.checkpoint), Path(e.dataset), e.split,
+        score_threshold=float(e.score_threshold), batch_size=int(e.batch_size),
+        progress=bool(e.progress), device=str(e.device), mask=mask,
+        mask_score_threshold=float(e.mask_score_threshold), handle_checkpoint=handles,
+        cascade=OmegaConf.to_container(e.cascade, resolve=True) if e.get("cascade") else None,
+        hflip_tta=e.get("hflip_tta"))
     out_dir = Path(out_dir)
     table = markdown_table(summary)
     paths = [write_json_atomic(out_dir / "results.json", summary),
