@@ -12,7 +12,7 @@ from tests.models.detector.conftest import TINY_NET, write_synthetic_coco
 from vitacman.config import compose
 from vitacman.eval.detection import run_eval
 from vitacman.models.detector.lightning import DetectorModule
-from vitacman.models.detector.metrics import coco_map
+from vitacman.models.detector.metrics import coco_map, object_category_map
 from vitacman.models.lightning import export_weights
 
 
@@ -52,6 +52,28 @@ def test_shifted_box_scores_the_share_of_thresholds_its_iou_passes():
     assert metrics["all"]["mAP"] == pytest.approx(0.7)          # holdable has no GT: not averaged
 
 
+def test_object_categories_are_scored_on_their_own_images():
+    """A door view predicted exactly and an oven view shifted 10 px (IoU 0.818): the door
+    scores 1.0 and the oven 0.7, each on its own image; an image without a category is left
+    out."""
+    box = [50.0, 50.0, 100.0, 100.0]
+    images = [{"id": i, "width": 300, "height": 300, "category": c}
+              for i, c in ((1, "door"), (2, "oven"))] + [{"id": 3, "width": 300, "height": 300}]
+    gt = load_gt({"images": images,
+                  "annotations": [{"id": i, "image_id": i, "category_id": 2, "area": 10000.0,
+                                   "bbox": box, "iscrowd": 0} for i in (1, 2, 3)],
+                  "categories": [{"id": 1, "name": "holdable"}, {"id": 2, "name": "movable"}]})
+    results = [{"image_id": 1, "category_id": 2, "bbox": box, "score": 0.9},
+               {"image_id": 2, "category_id": 2, "bbox": [60.0, 50.0, 100.0, 100.0],
+                "score": 0.8}]
+    by_category = object_category_map(gt, results)
+    assert list(by_category) == ["door", "oven"]
+    assert by_category["door"]["movable"]["mAP"] == pytest.approx(1.0)
+    assert by_category["oven"]["movable"]["mAP"] == pytest.approx(0.7)
+    assert by_category["oven"]["all"]["mAP"] == pytest.approx(0.7)
+    assert by_category["door"]["holdable"]["mAP"] is None
+
+
 def test_runner_writes_the_table_json_csv_and_grid(tmp_path):
     root = write_synthetic_coco(tmp_path / "data", n_images=5, splits=("test",))
     module = DetectorModule(model={"name": "detector", "kind": "detector", "net": TINY_NET})
@@ -67,8 +89,12 @@ def test_runner_writes_the_table_json_csv_and_grid(tmp_path):
     table = (out / "table.md").read_text()
     assert "| **mAP** | **AP50** | **AP75** | **APs** | **APm** | **APl** |" in table
     assert "boxes, holdable" in table and "Masks: not evaluated" in table and table in summary
-    assert (out / "metrics.csv").read_text().splitlines()[0] == \
-        "iou_type,class,mAP,AP50,AP75,APs,APm,APl"
+    assert set(results["bbox_by_object_category"]) == {"storage_furniture"}
+    assert results["bbox_by_object_category"]["storage_furniture"] == results["bbox"]
+    assert "Boxes by object category" in table and "| storage_furniture, movable |" in table
+    csv_lines = (out / "metrics.csv").read_text().splitlines()
+    assert csv_lines[0] == "iou_type,class,mAP,AP50,AP75,APs,APm,APl"
+    assert any(line.startswith("bbox,storage_furniture/movable,") for line in csv_lines)
     detections = json.loads((out / "detections.json").read_text())
     assert len(detections) == results["detections"] > 0
     grid = cv2.imread(str(out / "predictions.png"))

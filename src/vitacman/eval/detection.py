@@ -5,7 +5,8 @@ the score threshold `eval.score_threshold` (low, as COCO AP wants the whole prec
 curve), or with `eval.handle_checkpoint` through the two-stage detector
 (`models.detector.cascade`: movable parts from `eval.checkpoint`, handles from the handle
 detector on their crops, `eval.cascade` its settings); boxes are scored with pycocotools
-(AP@[.50:.95], AP50, AP75, APs, APm, APl) over both classes and per class. Masks are scored
+(AP@[.50:.95], AP50, AP75, APs, APm, APl) over both classes and per class, and the boxes also
+on the images of each object category (dishwasher, door, ...) on their own. Masks are scored
 the same way ("segm") when `eval.mask_stage` is true: the detections scoring at least
 `eval.mask_score_threshold` go through the mask stage of `eval.mask`
 (`vitacman.perception.masks.make_masker`: SAM2 with a local checkpoint, else the depth/colour
@@ -35,7 +36,12 @@ from tqdm import tqdm
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.data.detection import coco_split_dir, read_rgb
 from vitacman.models.detector.cascade import load_cascade
-from vitacman.models.detector.metrics import METRICS, coco_map, detections_to_results
+from vitacman.models.detector.metrics import (
+    METRICS,
+    coco_map,
+    detections_to_results,
+    object_category_map,
+)
 from vitacman.models.detector.predictor import load_detector
 from vitacman.perception.detections import HOLDABLE, Detections
 
@@ -115,6 +121,12 @@ def markdown_table(metrics: dict) -> str:
     else:
         lines += ["", f"Masks: {metrics['mask_stage']}, on detections scoring at least "
                   f"{metrics['mask_score_threshold']}."]
+    by_object = metrics.get("bbox_by_object_category") or {}
+    if by_object:
+        lines += ["", "Boxes by object category:", "", *header]
+        lines += [f"| {category}, {group} | " + " | ".join(_cell(values[m]) for m in METRICS)
+                  + " |" for category, groups in by_object.items()
+                  for group, values in groups.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -122,10 +134,14 @@ def metrics_csv(metrics: dict) -> str:
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(["iou_type", "class", *METRICS])
-    for iou_type in ("bbox", "segm"):
-        for group, values in (metrics.get(iou_type) or {}).items():
-            writer.writerow([iou_type, group, *("" if values[m] is None else f"{values[m]:.6f}"
-                                                for m in METRICS)])
+    rows = [(iou_type, group, values) for iou_type in ("bbox", "segm")
+            for group, values in (metrics.get(iou_type) or {}).items()]
+    rows += [("bbox", f"{category}/{group}", values) for category, groups in
+             (metrics.get("bbox_by_object_category") or {}).items()
+             for group, values in groups.items()]
+    for iou_type, group, values in rows:
+        writer.writerow([iou_type, group, *("" if values[m] is None else f"{values[m]:.6f}"
+                                            for m in METRICS)])
     return buf.getvalue()
 
 
@@ -194,6 +210,7 @@ def evaluate_detector(checkpoint: Path, dataset: Path, split: str, *, score_thre
         detector, split_dir, gt, batch_size, progress, masker, depth, mask_score_threshold)
     metrics = {"bbox": coco_map(gt, results, "bbox"),
                "segm": coco_map(gt, mask_results, "segm") if masker is not None else None,
+               "bbox_by_object_category": object_category_map(gt, results, "bbox"),
                "mask_stage": description, "mask_score_threshold": mask_score_threshold}
     summary = {"checkpoint": str(checkpoint),
                "handle_checkpoint": None if handle_checkpoint is None else str(handle_checkpoint),

@@ -38,6 +38,17 @@ def coco_map(gt: COCO, results: list[dict], iou_type: str = "bbox",
     return out
 
 
+def object_category_map(gt: COCO, results: list[dict], iou_type: str = "bbox") -> dict:
+    """{object category: coco_map over the images of that category}, from the `category` each
+    image of the builder's COCO export records (images without one are left out): where the
+    detector generalises and where it does not."""
+    groups: dict[str, list[int]] = {}
+    for image in gt.dataset["images"]:
+        if image.get("category"):
+            groups.setdefault(image["category"], []).append(image["id"])
+    return {name: coco_map(gt, results, iou_type, ids) for name, ids in sorted(groups.items())}
+
+
 def detections_to_results(detections, image_id: int) -> list[dict]:
     """COCO result entries ([x, y, w, h] boxes) of one image's `Detections`."""
     boxes = detections.boxes_xyxy
