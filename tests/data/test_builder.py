@@ -110,6 +110,16 @@ def test_interrupted_build_resumes_without_duplicates(asset_index, tmp_path, mon
     assert len(ids) == len(set(ids)) == 4
 
 
+def test_a_finished_shard_of_other_settings_is_refused_not_reused(asset_index, tmp_path):
+    """Resuming into a root rendered with other settings would mix two datasets: refused."""
+    dataset, render = tiny(asset_index, tmp_path)
+    run_build(dataset, render, seed=0, shard=None, progress=False)
+    assert run_build(dataset, render, seed=0, shard=None, progress=False)  # same: reused
+    for changed, seed in (({**dataset, "views_per_object": 3}, 0), (dataset, 1)):
+        with pytest.raises(ValueError, match="rendered with other settings"):
+            run_build(changed, render, seed=seed, shard=None, progress=False)
+
+
 def test_broken_object_is_skipped_and_reported(asset_index, tmp_path):
     index = json.loads(asset_index.read_text())
     broken_root = tmp_path / "assets"

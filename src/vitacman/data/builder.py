@@ -18,10 +18,12 @@ finished shards are kept, an unfinished one is rebuilt from scratch.
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import json
 import time
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +85,15 @@ def object_rng(seed: int, object_id: str) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(object_id.encode())])
 
 
+def shard_fingerprint(entries: Sequence[IndexEntry], settings: BuildSettings,
+                      seed: int) -> str:
+    """A hash of what decides a shard's samples: its objects, the settings, the seed and the
+    view seeding (by object id). A finished shard is reused only when it matches."""
+    record = {"objects": [e.model.object_id for e in entries], "seed": seed,
+              "view_seeding": "object_id", "settings": asdict(settings)}
+    return hashlib.sha256(json.dumps(record, sort_keys=True, default=str).encode()).hexdigest()
+
+
 def _render_object(entry: IndexEntry, settings: BuildSettings, seed: int,
                    bar: tqdm) -> tuple[list[dict], list[dict]]:
     """All views of one object: (samples, skipped views). Raises on a broken object."""
@@ -125,15 +136,20 @@ def build_shard(entries: Sequence[IndexEntry], shard: int, root: Path,
     Returns the shard summary; a shard already finished is read back, not rebuilt.
     """
     h5_path, summary_path = shard_paths(root, shard)
+    mine = entries[shard::settings.n_shards]
+    fingerprint = shard_fingerprint(mine, settings, seed)
     if summary_path.exists():
         summary = read_manifest(summary_path)
+        if summary.get("settings") != fingerprint:
+            raise ValueError(
+                f"{summary_path} was rendered with other settings, seed or objects (or by an "
+                "older vitacman-build): give a new dataset.root, or delete this one to rebuild")
         if summary["shard"] is None or (root / summary["shard"]).exists():
             return summary
     from vitacman import sim
 
     sim.check_rendering()
     sim.configure_renderer(sim.RenderSettings(**settings.render))
-    mine = entries[shard::settings.n_shards]
     start = time.perf_counter()
     samples, skipped, failures = [], [], []
     with contextlib.ExitStack() as stack:
@@ -163,6 +179,7 @@ def build_shard(entries: Sequence[IndexEntry], shard: int, root: Path,
     summary = shard_summary(
         shard=str(h5_path.relative_to(root)) if samples else None, samples=samples,
         skipped=skipped, failures=failures, seconds=time.perf_counter() - start,
+        settings=fingerprint,
     )
     write_manifest(summary_path, summary)
     return summary
