@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 
 from vitacman.assets.catalog import build_catalog, procedural_catalog
 from vitacman.config import compose
-from vitacman.data import ShardReader, read_manifest
+from vitacman.data import ShardReader, ViewDataset, read_manifest
 from vitacman.data.builder import run_build, shard_paths
 
 
@@ -60,14 +60,6 @@ def test_tiny_build_writes_shards_coco_and_manifest(asset_index, tmp_path):
                 assert (tmp_path / "coco" / split / "images" / image["file_name"]).exists()
 
 
-def read_samples(root: Path, n_shards: int) -> dict:
-    samples = {}
-    for shard in range(n_shards):
-        with ShardReader(shard_paths(root, shard)[0]) as reader:
-            samples.update((s["sample_id"], s) for s in (reader[i] for i in range(len(reader))))
-    return samples
-
-
 def test_same_config_gives_the_same_samples(asset_index, tmp_path):
     """Another shard layout, or a build of the test split alone, renders the same views."""
     dataset_a, render = tiny(asset_index, tmp_path / "a", n_shards=1)
@@ -75,9 +67,8 @@ def test_same_config_gives_the_same_samples(asset_index, tmp_path):
     dataset_c, _ = tiny(asset_index, tmp_path / "c", n_shards=1, splits="[test]")
     for dataset in (dataset_a, dataset_b, dataset_c):
         run_build(dataset, render, seed=0, shard=None, progress=False)
-    a = read_samples(tmp_path / "a", 1)
-    b = read_samples(tmp_path / "b", 2)
-    c = read_samples(tmp_path / "c", 1)
+    a, b, c = ({s["sample_id"]: s for s in ViewDataset(tmp_path / name / "manifest.json")}
+               for name in "abc")
     assert sorted(b) == sorted(a) and c and set(c) < set(a)
     assert {s["split"] for s in c.values()} == {"test"}
     for sample_id, s in [*b.items(), *c.items()]:
