@@ -140,7 +140,7 @@ def build_shard(entries: Sequence[IndexEntry], shard: int, root: Path,
     fingerprint = shard_fingerprint(mine, settings, seed)
     if summary_path.exists():
         summary = read_manifest(summary_path)
-        if summary.get("settings") != fingerprint:
+        if summary.get("fingerprint") != fingerprint:
             raise ValueError(
                 f"{summary_path} was rendered with other settings, seed or objects (or by an "
                 "older vitacman-build): give a new dataset.root, or delete this one to rebuild")
@@ -179,7 +179,7 @@ def build_shard(entries: Sequence[IndexEntry], shard: int, root: Path,
     summary = shard_summary(
         shard=str(h5_path.relative_to(root)) if samples else None, samples=samples,
         skipped=skipped, failures=failures, seconds=time.perf_counter() - start,
-        settings=fingerprint,
+        fingerprint=fingerprint,
     )
     write_manifest(summary_path, summary)
     return summary

@@ -11,8 +11,9 @@ that it marks the job as done::
     skipped    [{sample_id, object_id, reason}]            views rendered but not stored
     failures   [{object_id, error}]                        objects that could not be built
     seconds    float, time the job spent
-    settings   a hash of the objects, settings and seed that rendered it (null if not given);
-               a build resumes on a finished shard only when it matches
+    fingerprint
+               a hash of the objects, settings and seed that rendered it (null if not
+               given); a build resumes on a finished shard only when it matches
 
 Manifest (``kind="manifest"``), from `merge_manifests`::
 
@@ -47,9 +48,9 @@ _FAILURE_KEYS = ("object_id", "error")
 
 def shard_summary(*, shard: str | None, samples: Iterable[Mapping],
                   skipped: Iterable[Mapping] = (), failures: Iterable[Mapping] = (),
-                  seconds: float, settings: str | None = None) -> dict:
+                  seconds: float, fingerprint: str | None = None) -> dict:
     """A checked shard summary; `samples` may be full view dicts (only string fields are kept);
-    `settings`: the builder's fingerprint of what rendered the shard."""
+    `fingerprint`: the builder's hash of what rendered the shard."""
     summary = {
         "format_version": FORMAT_VERSION,
         "kind": "shard_summary",
@@ -58,7 +59,7 @@ def shard_summary(*, shard: str | None, samples: Iterable[Mapping],
         "skipped": [{k: s[k] for k in _SKIPPED_KEYS} for s in skipped],
         "failures": [{k: f[k] for k in _FAILURE_KEYS} for f in failures],
         "seconds": float(seconds),
-        "settings": settings,
+        "fingerprint": fingerprint,
     }
     _check_summary(summary)
     return summary
