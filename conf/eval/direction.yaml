@@ -12,5 +12,19 @@ name: direction
 dataset: ${paths.data_dir}/datasets/smoke_procedural_seed${seed}/manifest.json
 split: test               # the held-out categories
 reference: vitacman       # tested against every other method (one-sided, paired)
-min_points: 50            # parts with fewer visible points are not evaluated
+# The main table follows the paper's protocol. Its criteria were fixed here, from the paper
+# and from the learning-free methods (Normal-only, the oracle), before any learned method's
+# result was looked at; never tune them on test results. Why: the paper's movable/holdable
+# labels come from GAPartNet annotations, whose movable classes are door, drawer and lid
+# fronts (no racks, trays or levers); its pipeline estimates a direction only for a movable
+# mask paired with a detected handle; a front seen edge-on or from behind shows no face to
+# estimate from, and is not a view a robot about to grasp it would take. Every other sample
+# is still scored, in the stress set of its exclusion reason (vitacman.eval.protocol).
+protocol:
+  fronts: [hinge_door, slider_drawer, hinge_lid, slider_lid]   # GAPartNet's movable fronts
+  levers: [hinge_handle]  # GAPartNet's door levers: a joint of their own, not a front
+  min_points: 50          # points of the part in the view's cloud
+  min_handle_pixels: 20   # a visible handle: as many pixels as detector=ground_truth reports
+  pairing_min_ratio: 0.8  # share of the handle on its part's mask (perception's pairing rule)
+  max_view_angle_deg: 75.0  # opening direction at the centroid vs. the direction to the camera
 progress: true

@@ -113,12 +113,17 @@ def test_opening_moves_each_part_outwards(case):
     for part in model.movable_parts:
         if part.semantic in ("hinge_handle", "sliding_door"):  # levers turn down, slides sideways
             continue
-        box = boxes[part.link]
-        outward = box[:4].mean(axis=0) - box[4:].mean(axis=0)
         step = 0.05 * np.sign(open_amount(part.lower, part.upper))
         T = joint_transform(
             part.joint_type, np.array(part.axis), np.array(part.origin), np.array(step)
         )
+        if part.semantic in ("rack", "tray"):  # not GAParts (no box): they slide out of the front
+            assert part.link not in boxes and part.joint_type == "prismatic"
+            assert T[0, 3] < 0, part  # the object's front faces -x
+            checked += 1
+            continue
+        box = boxes[part.link]
+        outward = box[:4].mean(axis=0) - box[4:].mean(axis=0)
         centre = box.mean(axis=0)
         assert (T[:3, :3] @ centre + T[:3, 3] - centre) @ outward > 0, part
         checked += 1

@@ -50,6 +50,7 @@ def make_view(rng: np.random.Generator, sample_id: str = "obj_0000/v000", *,
         "flow_delta": np.full(K, 0.01, np.float32),
         "qpos": rng.uniform(0, 1, K).astype(np.float32),
         "visible_points": np.bincount(movable, minlength=K + 1)[1:].astype(np.int32),
+        "part_semantic": np.array([b"hinge_door", b"slider_drawer"] * K, "S32")[:K],
         "intrinsics": K_cam,
         "T_world_cam": np.eye(4, dtype=np.float32),
     }

@@ -161,7 +161,10 @@ def test_dataloader_with_two_workers_returns_the_same_samples(view, tmp_path, op
     assert len(got) == len(views)
     for v, g in zip(views, got, strict=True):
         assert g["sample_id"] == v["sample_id"]
-        for name in ARRAY_FIELDS:
+        for name, (dtype, _) in ARRAY_FIELDS.items():
+            if dtype.kind == "S":  # byte strings (part_semantic): torch has no tensor of them
+                np.testing.assert_array_equal(g[name], v[name], err_msg=name)
+                continue
             assert isinstance(g[name], torch.Tensor)
             np.testing.assert_array_equal(g[name].numpy(), v[name], err_msg=name)
 

@@ -11,6 +11,7 @@ from scipy import stats
 from vitacman.direction import DirectionEstimate, NormalOnlyEstimator, OracleEstimator
 from vitacman.eval import direction as ev
 from vitacman.eval.methods import build_methods
+from vitacman.eval.protocol import MAIN, Protocol
 from vitacman.eval.stats import paired_test, stars, summarize
 from vitacman.geometry import axis_angle_to_matrix
 
@@ -35,7 +36,8 @@ def test_statistics_equal_scipy_and_hand_computation():
 
 @pytest.fixture(scope="module")
 def test_split(tmp_path_factory, renderer):
-    """A built dataset of two held-out objects: a door (revolute) and a table (drawers)."""
+    """A built dataset of two held-out objects: a door (revolute) and a table (drawers), at
+    200x150: handles are a few pixels, so the runs below take a visible handle from 1 pixel."""
     from vitacman.assets.catalog import procedural_catalog
     from vitacman.config import compose
     from vitacman.data.builder import run_build
@@ -50,6 +52,9 @@ def test_split(tmp_path_factory, renderer):
     stored, skipped = manifest["counts"]["by_split"]["test"], manifest["skipped"]["total"]
     assert stored + skipped == 6 and stored >= 5  # a view may show no movable part
     return ev.open_split(tmp / "ds" / "manifest.json", "test")
+
+
+LOW_RES = Protocol(min_handle_pixels=1)
 
 
 class Rotated:
@@ -78,21 +83,25 @@ def test_oracle_known_rotation_and_failures(test_split, tmp_path):
                ev.Method("rotated", Rotated(OracleEstimator(), 25.0), ev.ground_truth_flow),
                ev.Method("normal_only", NormalOnlyEstimator(), ev.no_flow),
                ev.Method("fails", AlwaysFails(), ev.no_flow)]
-    records, seconds = ev.run_methods(test_split, methods, min_points=50, progress=False)
+    records, seconds = ev.run_methods(test_split, methods, LOW_RES, progress=False)
     assert records and set(seconds) == {m.name for m in methods}
     names = [m.name for m in methods]
-    results = ev.analyse(records, names, reference="oracle")
-    centroid = results["grasps"]["centroid"]["methods"]
+    results = ev.analyse(records, names, reference="oracle", protocol=LOW_RES)
+    everything = results["stress_sets"]["all_samples"]["grasps"]["centroid"]["methods"]
     # the ground-truth flow is the chord of a 0.02 rad opening: half of it from the tangent
-    assert centroid["oracle"]["n"] == len(records)
-    assert centroid["oracle"]["mean_deg"] < np.degrees(0.02) / 2 + 0.05
+    assert everything["oracle"]["n"] == len(records)
+    assert everything["oracle"]["mean_deg"] < np.degrees(0.02) / 2 + 0.05
     oracle = np.array([r["errors"][("centroid", "oracle")] for r in records])
     rotated = np.array([r["errors"][("centroid", "rotated")] for r in records])
     assert np.all(np.abs(rotated - 25.0) <= oracle + 1e-6)  # the triangle inequality's band
-    assert centroid["fails"]["failures"] == len(records) and centroid["fails"]["n"] == 0
-    assert centroid["fails"]["failure_reasons"] == {"deliberate": len(records)}
+    assert everything["fails"]["failures"] == len(records) and everything["fails"]["n"] == 0
+    assert everything["fails"]["failure_reasons"] == {"deliberate": len(records)}
+    main = [r for r in records if r["set"] == MAIN]
+    assert len(main) >= 3 and results["samples"][MAIN] == len(main)  # the table's drawer fronts
+    centroid = results["grasps"]["centroid"]["methods"]
+    assert centroid["oracle"]["n"] == len(main) and centroid["fails"]["failures"] == len(main)
     pair = results["grasps"]["centroid"]["pairs"]["oracle_vs_rotated"]
-    assert pair["n"] == len(records) and pair["p_t"] < 1e-3
+    assert pair["n"] == len(main) and pair["p_t"] < 1e-3
 
     paths = ev.write_outputs(tmp_path, records, results, names, {"flowbot3d": "no checkpoint"})
     table = paths["table"].read_text()
@@ -101,6 +110,7 @@ def test_oracle_known_rotation_and_failures(test_split, tmp_path):
     assert image.shape[0] > 100 and image.std() > 0.01
     rows = paths["per_sample"].read_text().splitlines()
     assert len(rows) == len(records) + 1 and "failed: deliberate" in rows[1]
+    assert (tmp_path / "error_vs_view_angle.png").stat().st_size > 5000
 
 
 def test_methods_from_config_and_the_cli(test_split, tmp_path):
@@ -117,10 +127,12 @@ def test_methods_from_config_and_the_cli(test_split, tmp_path):
     done = subprocess.run([str(Path(sys.executable).parent / "vitacman-eval"),
                            f"eval.dataset={manifest}", "eval.reference=oracle",
                            f"paths.output_dir={tmp_path}", "eval.progress=false",
-                           "logger=csv"], capture_output=True, text=True, timeout=300)
+                           "eval.protocol.min_handle_pixels=1", "logger=csv"],
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     (run,) = (tmp_path / "eval" / "runs").iterdir()
-    for name in ("results.json", "per_sample.csv", "table.md", "violin.png", "violin_handle.png"):
+    for name in ("results.json", "per_sample.csv", "table.md", "violin.png", "violin_handle.png",
+                 "error_vs_view_angle.png"):
         assert (run / name).exists(), name
     assert list(run.rglob("metrics.csv"))
     missing = subprocess.run([str(Path(sys.executable).parent / "vitacman-eval"),
@@ -138,6 +150,7 @@ def test_seed_multirun_is_aggregated(test_split, tmp_path):
     manifest = Path(test_split.shards[0]).parent.parent / "manifest.json"
     done = subprocess.run([str(Path(sys.executable).parent / "vitacman-eval"), "-m",
                            "seed=0,1", f"eval.dataset={manifest}", "eval.reference=oracle",
+                           "eval.protocol.min_handle_pixels=1",
                            f"paths.output_dir={tmp_path}", "eval.progress=false",
                            "eval.methods.oracle.estimator.max_samples=200"],
                           capture_output=True, text=True, timeout=300)
@@ -172,7 +185,7 @@ def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):
     methods, skipped = build_methods(cfg)
     assert "vitacman" in [m.name for m in methods] and "vitacman" not in skipped
     vitacman = next(m for m in methods if m.name == "vitacman")
-    records, _ = ev.run_methods(test_split, [vitacman], progress=False)
+    records, _ = ev.run_methods(test_split, [vitacman], LOW_RES, progress=False)
     outcomes = [("centroid", "vitacman") in r["errors"] or ("centroid", "vitacman") in r["failures"]
                 for r in records]
     assert records and all(outcomes)  # an error or a counted failure on every part

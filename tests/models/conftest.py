@@ -68,6 +68,8 @@ def synthetic_view(rng: np.random.Generator, sample_id: str, split: str, n: int 
         "joint_limits": np.array([[0, 1.5], [0, 1.5]], np.float32), "flow_delta": delta,
         "qpos": np.zeros(2, np.float32),
         "visible_points": np.array([len(left), len(right)], np.int32),
+        "part_semantic": np.array([b"hinge_door", b"slider_drawer" if drawer else b"hinge_door"],
+                                  "S32"),
         "intrinsics": np.eye(3, dtype=np.float32), "T_world_cam": np.eye(4, dtype=np.float32),
     }
 

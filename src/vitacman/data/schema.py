@@ -11,8 +11,9 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-FORMAT_VERSION = 1
-"""Version of the on-disk format (shard layout and JSON manifests); bumped on any change."""
+FORMAT_VERSION = 2
+"""Version of the on-disk format (shard layout and JSON manifests); bumped on any change.
+2: `part_semantic` added (the direction protocol needs each part's class)."""
 
 SPLITS = ("train", "val", "test")
 
@@ -38,6 +39,9 @@ ARRAY_FIELDS: dict[str, tuple[np.dtype, tuple]] = {
     "flow_delta": (np.dtype(np.float32), ("K",)),
     "qpos": (np.dtype(np.float32), ("K",)),
     "visible_points": (np.dtype(np.int32), ("K",)),
+    # each part's class: its GAPartNet class (hinge_door, slider_drawer, hinge_lid, slider_lid,
+    # hinge_handle) or, outside GAPartNet, its PartNet-Mobility label (tray, rack, ...); ASCII
+    "part_semantic": (np.dtype("S32"), ("K",)),
     "intrinsics": (np.dtype(np.float32), (3, 3)),
     "T_world_cam": (np.dtype(np.float32), (4, 4)),
 }
@@ -122,3 +126,23 @@ def _check_values(name: str, arr: np.ndarray, dims: dict[str, int]) -> None:
             raise ValueError(
                 f"view field 'pixels' has (v, u) outside the {dims['H']}x{dims['W']} image"
             )
+
+
+def semantic_array(labels: Iterable[str]) -> np.ndarray:
+    """(K,) `part_semantic` field from part labels; ValueError for a non-ASCII or too long one."""
+    width = ARRAY_FIELDS["part_semantic"][0].itemsize
+    encoded = []
+    for label in labels:
+        try:
+            raw = str(label).encode("ascii")
+        except UnicodeEncodeError:
+            raise ValueError(f"part label {label!r} is not ASCII") from None
+        if len(raw) > width:
+            raise ValueError(f"part label {label!r} is longer than {width} characters")
+        encoded.append(raw)
+    return np.array(encoded, dtype=ARRAY_FIELDS["part_semantic"][0]).reshape(len(encoded))
+
+
+def semantic_labels(field: np.ndarray) -> list[str]:
+    """The part labels of a `part_semantic` field, as str."""
+    return [bytes(x).decode("ascii") for x in np.asarray(field).reshape(-1)]

@@ -3,9 +3,12 @@
 Protocol (the paper's): the grasp point g is the movable region's centroid (also reported at
 the handle, the holdable centroid); the truth is the joint's instantaneous direction at g
 (`joint_direction` with the view's recorded joint, in camera frame); the error is the angle
-between a method's direction and the truth, in degrees. A method that returns no valid
-direction on a sample is counted as a failure with its reason, never dropped silently; paired
-tests use the samples where both methods succeeded.
+between a method's direction and the truth, in degrees. The main table holds the samples the
+paper's data holds (`vitacman.eval.protocol`: GAPartNet movable fronts with a visible handle,
+seen from the front); every other sample is scored too and reported in the stress set of its
+exclusion reason. A method that returns no valid direction on a sample is counted as a failure
+with its reason, never dropped silently; paired tests use the samples where both methods
+succeeded.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import csv
 import io
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,15 +25,22 @@ from tqdm import tqdm
 
 from vitacman.data import ViewDataset
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
+from vitacman.data.schema import semantic_labels
 from vitacman.direction import DirectionEstimator
-from vitacman.eval.plots import violin_plot
+from vitacman.eval.plots import binned_error_plot, violin_plot
+from vitacman.eval.protocol import MAIN, REASONS, Protocol, paired_handle_pixels, view_angle_deg
 from vitacman.eval.stats import paired_test, stars, summarize
 from vitacman.geometry import joint_direction
 
 GRASPS = ("centroid", "handle")
 JOINT_NAMES = {0: "revolute", 1: "prismatic"}
-FIELDS = ["points", "normals", "movable", "holdable", "flows",
-          "joint_type", "joint_axis", "joint_origin", "open_sign", "visible_points"]
+FIELDS = ["points", "normals", "movable", "holdable", "flows", "movable_image",
+          "holdable_image", "joint_type", "joint_axis", "joint_origin", "open_sign",
+          "part_semantic"]
+#: view-angle bins (deg) of the error-against-view-angle plot and table
+VIEW_ANGLE_BINS = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 180.0)
+#: the sets of the view-angle plot: the fronts, whatever their view angle or handle
+FRONT_SETS = (MAIN, "no_visible_handle", "grazing_or_back_view")
 
 # flow(view, k) -> (N, 3) flow of part k for the view's points, or None for flow-free methods
 FlowSource = Callable[[Mapping, int], np.ndarray | None]
@@ -55,12 +65,12 @@ def no_flow(view: Mapping, k: int) -> None:
     return None
 
 
-def part_items(dataset: ViewDataset, min_points: int) -> Iterator[tuple[Mapping, int]]:
-    """(view, k) for every movable part k of every view with at least min_points points."""
+def part_items(dataset: ViewDataset) -> Iterator[tuple[Mapping, int]]:
+    """(view, k) for every movable part k with at least one point in the view's cloud."""
     for i in range(len(dataset)):
         view = dataset[i]
         for k in range(1, len(view["joint_type"]) + 1):
-            if int((view["movable"] == k).sum()) >= min_points:
+            if (view["movable"] == k).any():
                 yield view, k
 
 
@@ -74,24 +84,45 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b))))
 
 
-def run_methods(dataset: ViewDataset, methods: list[Method], min_points: int = 50,
+def truth_at(view: Mapping, k: int, g: np.ndarray) -> np.ndarray:
+    """The true opening direction (3,) of part k at g, camera frame (zero on a rotation axis)."""
+    return joint_direction(JOINT_NAMES[int(view["joint_type"][k - 1])],
+                           view["joint_axis"][k - 1].astype(np.float64),
+                           view["joint_origin"][k - 1].astype(np.float64), g,
+                           float(view["open_sign"][k - 1]))
+
+
+def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol | None = None,
                 progress: bool = True) -> tuple[list[dict], dict[str, float]]:
-    """Per (view, part) records with, for each grasp and method, the error or the failure
-    reason; and the seconds each method spent."""
+    """Per (view, part) records with the protocol's attributes (semantic class, points, handle
+    pixels, view angle at the centroid, `set`: "main" or the exclusion reason) and, for each
+    grasp and method, the error or the failure reason; and the seconds each method spent."""
+    protocol = protocol or Protocol()
     records, seconds = [], {m.name: 0.0 for m in methods}
-    items = part_items(dataset, min_points)
-    for view, k in tqdm(items, desc="direction eval", unit="part", disable=not progress):
-        t = int(view["joint_type"][k - 1])
-        record = {"sample_id": f"{view['sample_id']}/part{k}", "category": view["category"],
-                  "joint_type": JOINT_NAMES[t], "errors": {}, "failures": {}}
+    handles: dict[int, int] = {}
+    last_view = None
+    for view, k in tqdm(part_items(dataset), desc="direction eval", unit="part",
+                        disable=not progress):
+        if view is not last_view:
+            last_view = view
+            handles = paired_handle_pixels(view["movable_image"], view["holdable_image"],
+                                           protocol.min_handle_pixels, protocol.pairing_min_ratio)
         movable = view["movable"] == k
+        semantic = semantic_labels(view["part_semantic"])[k - 1]
+        centroid = grasp_point(view, k, "centroid")
+        angle = view_angle_deg(truth_at(view, k, centroid), centroid)
+        n_points = int(movable.sum())
+        record = {"sample_id": f"{view['sample_id']}/part{k}", "category": view["category"],
+                  "joint_type": JOINT_NAMES[int(view["joint_type"][k - 1])],
+                  "semantic": semantic, "n_points": n_points,
+                  "handle_pixels": handles.get(k, 0), "view_angle_deg": angle,
+                  "set": protocol.reason(semantic, n_points, k in handles, angle) or MAIN,
+                  "errors": {}, "failures": {}}
         for grasp in GRASPS:
             g = grasp_point(view, k, grasp)
             if g is None:
                 continue
-            truth = joint_direction(JOINT_NAMES[t], view["joint_axis"][k - 1].astype(np.float64),
-                                    view["joint_origin"][k - 1].astype(np.float64), g,
-                                    float(view["open_sign"][k - 1]))
+            truth = truth_at(view, k, g)
             if not np.any(truth):
                 continue  # g on the rotation axis: no direction to compare with
             for method in methods:
@@ -117,39 +148,70 @@ def _errors(records, grasp, name, subset=None) -> np.ndarray:
                      if (grasp, name) in r["errors"] and (subset is None or subset(r))])
 
 
-def analyse(records: list[dict], names: list[str], reference: str | None) -> dict:
-    """results.json content: per grasp, per method summaries and failures, pairwise tests of
-    the reference against every other method, breakdowns by category and joint type."""
-    out = {"reference": reference, "grasps": {}}
+def method_summaries(records: list[dict], grasp: str, names: list[str]) -> dict:
+    """{method: error summary with its failure count and reasons} over `records`."""
+    per_method = {}
+    for name in names:
+        failed = [r["failures"][(grasp, name)] for r in records if (grasp, name) in r["failures"]]
+        reasons: dict[str, int] = {}
+        for reason in failed:
+            reasons[reason] = reasons.get(reason, 0) + 1
+        per_method[name] = {**summarize(_errors(records, grasp, name)),
+                            "failures": len(failed), "failure_reasons": reasons}
+    return per_method
+
+
+def view_angle_bins(records: list[dict], grasp: str, names: list[str]) -> list[dict]:
+    """Per view-angle bin of the fronts (`FRONT_SETS`): its range, n and each method's error
+    summary."""
+    fronts = [r for r in records if r["set"] in FRONT_SETS]
+    bins = []
+    for lo, hi in zip(VIEW_ANGLE_BINS[:-1], VIEW_ANGLE_BINS[1:], strict=True):
+        inside = [r for r in fronts if lo <= r["view_angle_deg"] < hi]
+        bins.append({"lo_deg": lo, "hi_deg": hi, "n": len(inside),
+                     "methods": {n: summarize(_errors(inside, grasp, n)) for n in names}})
+    return bins
+
+
+def analyse(records: list[dict], names: list[str], reference: str | None,
+            protocol: Protocol | None = None) -> dict:
+    """results.json content: the protocol that classified `records`, the main table per grasp
+    (per method summaries and failures, pairwise tests of the reference against every other
+    method, breakdowns by category and joint type), sample counts per set, each stress set's
+    and all samples' summaries, and the errors of the fronts per view-angle bin."""
+    main = [r for r in records if r["set"] == MAIN]
+    counts = {s: sum(r["set"] == s for r in records) for s in (MAIN, *REASONS)}
+    out = {"reference": reference, "protocol": asdict(protocol or Protocol()),
+           "samples": {**counts, "total": len(records)}, "grasps": {}}
     for grasp in GRASPS:
-        per_method = {}
-        for name in names:
-            failed = [r["failures"][(grasp, name)] for r in records
-                      if (grasp, name) in r["failures"]]
-            reasons: dict[str, int] = {}
-            for reason in failed:
-                reasons[reason] = reasons.get(reason, 0) + 1
-            per_method[name] = {**summarize(_errors(records, grasp, name)),
-                                "failures": len(failed), "failure_reasons": reasons}
         pairs = {}
         if reference in names:
             for name in names:
                 if name == reference:
                     continue
-                both = [r for r in records if (grasp, reference) in r["errors"]
+                both = [r for r in main if (grasp, reference) in r["errors"]
                         and (grasp, name) in r["errors"]]
                 pairs[f"{reference}_vs_{name}"] = paired_test(
                     np.array([r["errors"][(grasp, reference)] for r in both]),
                     np.array([r["errors"][(grasp, name)] for r in both]))
         breakdown = {}
         for key in ("category", "joint_type"):
-            groups = sorted({r[key] for r in records})
+            groups = sorted({r[key] for r in main})
             breakdown[key] = {
-                g: {name: summarize(_errors(records, grasp, name, lambda r, g=g, key=key:
+                g: {name: summarize(_errors(main, grasp, name, lambda r, g=g, key=key:
                                             r[key] == g)) for name in names}
                 for g in groups
             }
-        out["grasps"][grasp] = {"methods": per_method, "pairs": pairs, "breakdown": breakdown}
+        out["grasps"][grasp] = {"methods": method_summaries(main, grasp, names), "pairs": pairs,
+                                "breakdown": breakdown}
+    subsets = {reason: [r for r in records if r["set"] == reason] for reason in REASONS}
+    subsets["all_samples"] = records
+    out["stress_sets"] = {
+        name: {"n": len(subset),
+               "grasps": {g: {"methods": method_summaries(subset, g, names)} for g in GRASPS}}
+        for name, subset in subsets.items()}
+    out["view_angle"] = {"sets": list(FRONT_SETS),
+                         "bins": view_angle_bins(records, "centroid", names)}
     return out
 
 
@@ -157,10 +219,27 @@ def _cell(summary: dict) -> str:
     return f"{summary['mean_deg']:.2f} ± {summary['std_deg']:.2f}" if summary.get("n") else "–"
 
 
+STRESS_TITLES = {
+    "rack_or_tray": "racks and trays",
+    "lever": "hinge-handle levers",
+    "other_part": "other parts (not a GAPartNet front)",
+    "too_few_points": "too few points",
+    "no_visible_handle": "no visible handle",
+    "grazing_or_back_view": "grazing or back view",
+    "all_samples": "all samples",
+}
+
+
 def markdown_table(results: dict, names: list[str], skipped: dict[str, str]) -> str:
-    """The paper's layout (mean ± std in degrees, best in bold) per grasp point, with n,
-    failures and the breakdowns."""
-    lines = []
+    """The paper's layout (mean ± std in degrees, best in bold) per grasp point on the main
+    table, with n, failures and the breakdowns; then the stress sets and the view-angle bins."""
+    counts, protocol = results["samples"], results["protocol"]
+    lines = [f"Main table (the paper's protocol): {counts[MAIN]} of {counts['total']} "
+             f"(view, movable part) samples: GAPartNet fronts ({', '.join(protocol['fronts'])}) "
+             f"with at least {protocol['min_points']} points, a visible handle (at least "
+             f"{protocol['min_handle_pixels']} pixels, paired by the perception rule) and a "
+             f"view angle under {protocol['max_view_angle_deg']:g} deg. The rest are the "
+             "stress sets below.", ""]
     for grasp, res in results["grasps"].items():
         methods = res["methods"]
         ran = [n for n in names if methods[n].get("n")]
@@ -190,18 +269,37 @@ def markdown_table(results: dict, names: list[str], skipped: dict[str, str]) -> 
             for group, per in groups.items():
                 lines.append(f"| {group} | " + " | ".join(_cell(per[n]) for n in names) + " |")
             lines.append("")
+    lines += ["### Stress sets: the samples outside the main table, centroid grasp point (deg)",
+              "", "| set | n | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+    for name, stress in results["stress_sets"].items():
+        per = stress["grasps"]["centroid"]["methods"]
+        cells = [_cell(per[n]) + (f" (failed {per[n]['failures']})" if per[n]["failures"] else "")
+                 for n in names]
+        lines.append(f"| {STRESS_TITLES.get(name, name)} | {stress['n']} | " + " | ".join(cells)
+                     + " |")
+    lines += ["", "### Error against view angle: the fronts (main table, no visible handle, "
+              "grazing or back view), centroid grasp point (deg)", "",
+              "| view angle | n | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+    for b in results["view_angle"]["bins"]:
+        lines.append(f"| {b['lo_deg']:.0f}–{b['hi_deg']:.0f} | {b['n']} | "
+                     + " | ".join(_cell(b["methods"][n]) for n in names) + " |")
+    lines.append("")
     for name, reason in skipped.items():
         lines.append(f"- `{name}` did not run: {reason}")
     return "\n".join(lines) + "\n"
 
 
+SAMPLE_COLUMNS = ("sample_id", "category", "joint_type", "semantic", "n_points",
+                  "handle_pixels", "view_angle_deg", "set")
+
+
 def per_sample_csv(records: list[dict], names: list[str]) -> str:
-    """sample id, category, joint type, and per grasp and method the error (deg) or the
-    failure reason."""
+    """The protocol's attributes of each sample (`set`: main or its exclusion reason) and, per
+    grasp and method, the error (deg) or the failure reason."""
     columns = [f"{g}:{n}" for g in GRASPS for n in names]
     buf = io.StringIO()
     writer = csv.writer(buf)
-    writer.writerow(["sample_id", "category", "joint_type", *columns])
+    writer.writerow([*SAMPLE_COLUMNS, *columns])
     for r in records:
         row = []
         for g in GRASPS:
@@ -211,13 +309,15 @@ def per_sample_csv(records: list[dict], names: list[str]) -> str:
                 else:
                     row.append(f"failed: {r['failures'][(g, n)]}" if (g, n) in r["failures"]
                                else "")
-        writer.writerow([r["sample_id"], r["category"], r["joint_type"], *row])
+        attributes = [f"{r[c]:.2f}" if c == "view_angle_deg" else r[c] for c in SAMPLE_COLUMNS]
+        writer.writerow([*attributes, *row])
     return buf.getvalue()
 
 
 def write_outputs(out_dir: Path, records: list[dict], results: dict, names: list[str],
                   skipped: dict[str, str]) -> dict[str, Path]:
-    """results.json, per_sample.csv, table.md and one violin plot per grasp point."""
+    """results.json, per_sample.csv, table.md, one violin plot per grasp point (main table)
+    and the error against view angle of the fronts."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {"results": out_dir / "results.json", "per_sample": out_dir / "per_sample.csv",
              "table": out_dir / "table.md"}
@@ -225,13 +325,22 @@ def write_outputs(out_dir: Path, records: list[dict], results: dict, names: list
     write_bytes_atomic(paths["per_sample"], per_sample_csv(records, names).encode())
     write_bytes_atomic(paths["table"], markdown_table(results, names, skipped).encode())
     reference = results["reference"]
+    main = [r for r in records if r["set"] == MAIN]
     for grasp in GRASPS:
-        errors = {n: _errors(records, grasp, n) for n in names}
+        errors = {n: _errors(main, grasp, n) for n in names}
         p = {n: results["grasps"][grasp]["pairs"].get(f"{reference}_vs_{n}", {}).get("p_t")
              for n in names}
         name = "violin.png" if grasp == "centroid" else f"violin_{grasp}.png"
         paths[f"violin_{grasp}"] = violin_plot(errors, reference, p, out_dir / name,
-                                               title=f"grasp point: {grasp}")
+                                               title=f"main table, grasp point: {grasp}")
+    fronts = [r for r in records if r["set"] in FRONT_SETS]
+    series = {n: (np.array([r["view_angle_deg"] for r in fronts
+                            if ("centroid", n) in r["errors"]]),
+                  _errors(fronts, "centroid", n)) for n in names}
+    paths["view_angle"] = binned_error_plot(
+        series, VIEW_ANGLE_BINS, out_dir / "error_vs_view_angle.png",
+        xlabel="view angle: opening direction vs. direction to the camera (deg)",
+        title="fronts, centroid grasp point")
     return paths
 
 
@@ -247,8 +356,9 @@ def open_split(manifest: Path, split: str) -> ViewDataset:
 
 
 def metrics_for_logger(results: dict) -> dict[str, float]:
-    """Flat scalars (method means, medians, failures, pair p-values) for a Lightning logger."""
-    flat = {}
+    """Flat scalars (main-table method means, medians, failures, pair p-values; sample counts
+    per set) for a Lightning logger."""
+    flat = {f"direction/samples/{name}": float(n) for name, n in results["samples"].items()}
     for grasp, res in results["grasps"].items():
         for name, s in res["methods"].items():
             for key in ("mean_deg", "median_deg", "failures"):
@@ -267,16 +377,19 @@ def run_eval(cfg, out_dir: Path) -> str:
 
     from vitacman.eval.methods import build_methods
 
+    protocol = Protocol(**OmegaConf.to_container(cfg.eval.protocol, resolve=True))
     methods, skipped = build_methods(OmegaConf.to_container(cfg.eval.methods, resolve=True))
     dataset = open_split(Path(cfg.eval.dataset), cfg.eval.split)
     names = [m.name for m in methods]
     reference = cfg.eval.reference if cfg.eval.reference in names else None
-    records, seconds = run_methods(dataset, methods, cfg.eval.min_points, bool(cfg.eval.progress))
-    results = {**analyse(records, names, reference), "seconds": seconds, "parts": len(records)}
+    records, seconds = run_methods(dataset, methods, protocol, bool(cfg.eval.progress))
+    results = {**analyse(records, names, reference, protocol), "seconds": seconds,
+               "parts": len(records)}
     paths = write_outputs(out_dir, records, results, names, skipped)
     for logger in (instantiate(c) for c in (cfg.get("logger") or {}).values()):
         logger.log_metrics(metrics_for_logger(results))
         logger.save()
+    counts = results["samples"]
     return ((out_dir / "table.md").read_text()
-            + f"\nvitacman-eval: {len(records)} parts; outputs in {out_dir}: "
-            + ", ".join(p.name for p in paths.values()))
+            + f"\nvitacman-eval: {len(records)} parts, {counts[MAIN]} in the main table; "
+            + f"outputs in {out_dir}: " + ", ".join(p.name for p in paths.values()))

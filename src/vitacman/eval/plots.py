@@ -84,3 +84,39 @@ def success_rate_plot(curves: dict[str, dict[str, np.ndarray]], path: Path,
         ax.legend(fontsize=8)
     ax.set_title(title)
     return save_png(fig, path)
+
+
+def binned_error_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], bins, path: Path,
+                      xlabel: str, title: str = "") -> Path:
+    """One panel per method: its errors (deg) binned by a quantity (a box per bin: median,
+    IQR, whiskers to the 5th and 95th percentiles) with n above each bin.
+
+    series: name -> (x (S,), errors (S,)); bins: the B + 1 bin edges. Written to a temporary
+    name, then renamed."""
+    edges = np.asarray(bins, float)
+    names = list(series) or [""]
+    fig, axes = plt.subplots(1, len(names), figsize=(2.8 * len(names) + 0.6, 3.6), sharey=True,
+                             squeeze=False)
+    labels = [f"{lo:.0f}–{hi:.0f}" for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
+    top = max([float(np.max(e)) for _, e in series.values() if len(e)] or [1.0])
+    for ax, name in zip(axes[0], names, strict=True):
+        x, e = series.get(name, (np.zeros(0), np.zeros(0)))
+        x, e = np.asarray(x, float), np.asarray(e, float)
+        which = np.digitize(x, edges[1:-1])  # bin index of each sample
+        groups = [e[which == b] for b in range(len(labels))]
+        filled = [b for b, g in enumerate(groups) if len(g)]
+        if filled:
+            ax.boxplot([groups[b] for b in filled], positions=filled, widths=0.6,
+                       whis=(5, 95), showfliers=False)
+        for b, g in enumerate(groups):
+            ax.text(b, top * 1.02, f"n={len(g)}", ha="center", va="bottom", fontsize=7)
+        ax.set_xticks(range(len(labels)), labels, rotation=45, fontsize=8)
+        ax.set_xlim(-0.6, len(labels) - 0.4)
+        ax.set_title(name, fontsize=10)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].set_ylabel("angle error (deg)")
+    axes[0][0].set_ylim(0, top * 1.12)
+    fig.supxlabel(xlabel, fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return save_png(fig, path, dpi=120)

@@ -226,23 +226,32 @@ def _build_sam2(model_cfg: str, checkpoint: Path, device: str):
 
 
 # ------------------------------------------------------------------------------- ground truth
-def ground_truth_detections(movable_ids: np.ndarray, holdable_ids: np.ndarray,
-                            min_pixels: int = 1) -> Detections:
+def ground_truth_instances(movable_ids: np.ndarray, holdable_ids: np.ndarray,
+                           min_pixels: int = 1) -> tuple[Detections, np.ndarray]:
     """Detections with masks from part-id images (H, W): a movable instance per part k (its
     mask includes its handle) and a holdable instance per part with a handle, as in the COCO
-    export; instances under `min_pixels` are left out. Scores are 1."""
+    export; instances under `min_pixels` are left out. Scores are 1. Also returns the part id
+    k of each detection."""
     from vitacman.data.coco import instance_masks
 
-    found = [(label, mask) for label, _, mask in instance_masks(np.asarray(movable_ids),
-                                                                 np.asarray(holdable_ids))
+    found = [(label, k, mask) for label, k, mask in instance_masks(np.asarray(movable_ids),
+                                                                    np.asarray(holdable_ids))
              if mask.sum() >= min_pixels]
     size = tuple(np.asarray(movable_ids).shape)
     if not found:
-        return Detections.empty(size).with_masks(np.zeros((0, *size), bool))
-    labels = np.array([label for label, _ in found], np.int64)
-    masks = np.stack([mask for _, mask in found])
+        return (Detections.empty(size).with_masks(np.zeros((0, *size), bool)),
+                np.zeros(0, np.int64))
+    labels = np.array([label for label, _, _ in found], np.int64)
+    masks = np.stack([mask for _, _, mask in found])
     boxes = np.stack([box_of_mask(m) for m in masks])
-    return Detections(boxes, labels, np.ones(len(labels), np.float32), size, masks)
+    detections = Detections(boxes, labels, np.ones(len(labels), np.float32), size, masks)
+    return detections, np.array([k for _, k, _ in found], np.int64)
+
+
+def ground_truth_detections(movable_ids: np.ndarray, holdable_ids: np.ndarray,
+                            min_pixels: int = 1) -> Detections:
+    """The detections of `ground_truth_instances`, without their part ids."""
+    return ground_truth_instances(movable_ids, holdable_ids, min_pixels)[0]
 
 
 class GroundTruthDetector:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vitacman.data.schema import semantic_array
 from vitacman.geometry import normals_from_points
 from vitacman.sim.scene import ArticulatedScene
 
@@ -119,6 +120,7 @@ def render_view(scene: ArticulatedScene, qpos: np.ndarray, T_world_cam: np.ndarr
         "flow_delta": deltas,
         "qpos": np.asarray(qpos, dtype=np.float32),
         "visible_points": visible,
+        "part_semantic": semantic_array(p.semantic for p in model.movable_parts),
         "intrinsics": frame["intrinsics"],
         "T_world_cam": T_world_cam.astype(np.float32),
     }, ""

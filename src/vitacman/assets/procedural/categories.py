@@ -369,7 +369,7 @@ def _rack(P: Parts, p: Mapping, lo, hi) -> None:
         origin,
         P.s.uniform(p["rack_extension"]) * (hi[0] - lo[0]),
         "rack",
-        "slider_drawer",
+        "",  # not a GAPartNet part: PartNet-Mobility's own label, as for its trays
     )
     for z in (lo[2], hi[2] - w):  # bottom and top rims
         P.slab(key, (lo[0], lo[1], z), (hi[0], lo[1] + w, z + w), "metal", "rail")
@@ -455,7 +455,7 @@ def _tray(P: Parts, p: Mapping, cav_lo, cav_hi, cavity, x_front: float) -> None:
         origin,
         P.s.uniform(p["tray_extension"]) * (hi[0] - lo[0]),
         "tray",
-        "slider_drawer",
+        "",  # not a GAPartNet part (GAPartNet's movable fronts: doors, drawers, lids)
     )
     P.slab(key, lo, hi, "metal", "tray")
     P.handle(key, "edge", (lo[0], origin[1], hi[2]), _Y, -_X, 0.6 * (hi[1] - lo[1]))
