@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+
+# The suite asserts Hydra's default error reporting (one line, no traceback) in the entry
+# points it runs as subprocesses; a developer's HYDRA_FULL_ERROR=1 must not change that.
+os.environ.pop("HYDRA_FULL_ERROR", None)
 
 
 @pytest.fixture
@@ -15,7 +21,6 @@ def rng() -> np.random.Generator:
 def partnet_dir():
     """The real PartNet-Mobility object 45780 (storage furniture, two doors, two handles), or
     a clean skip where the shared folder is absent."""
-    import os
     from pathlib import Path
 
     from vitacman.config import ROOT_DIR

@@ -104,18 +104,32 @@ def test_set_abstraction_matches_grouping_then_convolution(clouds):
 
 
 def test_feature_propagation_matches_interpolation_then_convolution(clouds):
-    torch.manual_seed(0)
-    fp = FeaturePropagation([4 + 3, 8, 6]).double().train()
-    known, skip = torch.randn(3, 40, 4, dtype=torch.float64), torch.randn(3, 200, 3).double()
-    out = fp(clouds, clouds[:, :40], skip, known)
+    """Against exact distances and the same convolutions. The known points are a cloud of their
+    own: at a query point that coincides with a known one, d is the square root of a rounding
+    error (~1e-8, the size of the weights' eps), so its 1/d weight is defined only to ~1e-6,
+    and BatchNorm in train mode spreads that to every row. The tolerance is the float64
+    rounding of the squared-distance expansion |a|^2 + |b|^2 - 2ab (a few eps times |p|^2 <= 3)
+    relative to the smallest squared distance."""
+    g = torch.Generator().manual_seed(1)
+    known_xyz = torch.rand(3, 40, 3, generator=g, dtype=torch.float64)
+    known = torch.randn(3, 40, 4, generator=g, dtype=torch.float64)
+    skip = torch.randn(3, 200, 3, generator=g, dtype=torch.float64)
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        fp = FeaturePropagation([4 + 3, 8, 6]).double().train()
+    out = fp(clouds, known_xyz, skip, known)
     interpolated = torch.empty(3, 200, 4, dtype=torch.float64)
+    d2_min = np.inf
     for b in range(3):
-        d = torch.cdist(clouds[b], clouds[b, :40])
+        d = torch.cdist(clouds[b], known_xyz[b], compute_mode="donot_use_mm_for_euclid_dist")
+        d2_min = min(d2_min, float(d.min()) ** 2)
         dist, nn = d.topk(3, largest=False)
         w = 1 / (dist + 1e-8)
         interpolated[b] = ((w / w.sum(1, keepdim=True))[..., None] * known[b][nn]).sum(1)
     want = reference_mlp(fp.mlp, torch.cat([interpolated, skip], -1).transpose(1, 2))
-    torch.testing.assert_close(out, want.transpose(1, 2), rtol=1e-10, atol=1e-12)
+    rtol = 16 * 3 * torch.finfo(torch.float64).eps / d2_min
+    assert rtol < 1e-8  # still a float64 check
+    torch.testing.assert_close(out, want.transpose(1, 2), rtol=rtol, atol=1e-12)
 
 
 def test_ball_query_pads_when_the_cloud_is_small():
