@@ -18,6 +18,13 @@ def test_markdown_to_html_tables_images_code(tmp_path):
     assert "---" not in page  # the alignment row is not a table row
 
 
+def test_bold_cells_render_as_strong_not_as_asterisks(tmp_path):
+    page = markdown_to_html("| a | b |\n|---|---|\n| **0.27 ± 0.29** | `**x**` |\n\n"
+                            "odd ** marker\n", tmp_path)
+    assert "<td><strong>0.27 ± 0.29</strong></td>" in page
+    assert "<code>**x**</code>" in page and "<p>odd ** marker</p>" in page
+
+
 def test_last_value_skips_rows_without_the_key():
     rows = [{"epoch": 0, "val/loss": 2.0}, {"epoch": 0, "train/loss": 1.0},
             {"epoch": 1, "val/loss": 1.5}, {"epoch": 1}]

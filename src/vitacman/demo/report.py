@@ -134,10 +134,18 @@ def report_markdown(root: Path, records: Sequence[StageRecord], demo: Mapping) -
     return "\n".join(lines)
 
 
+def _bold(text: str) -> str:
+    """**strong** spans of escaped text."""
+    parts = text.split("**")
+    if len(parts) % 2 == 0:  # an unpaired marker stays as written
+        parts[-2:] = ["**".join(parts[-2:])]
+    return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(parts))
+
+
 def _inline(text: str) -> str:
-    """Escape, then `code` spans."""
+    """Escape, then `code` spans and, outside them, **strong** spans."""
     parts = html.escape(text).split("`")
-    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+    return "".join(f"<code>{p}</code>" if i % 2 else _bold(p) for i, p in enumerate(parts))
 
 
 def markdown_to_html(markdown: str, root: Path) -> str:
