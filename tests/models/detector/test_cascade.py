@@ -8,6 +8,7 @@ from types import SimpleNamespace
 import cv2
 import numpy as np
 import pytest
+import torch
 from tests.models.detector.conftest import TINY_NET, synthetic_view, write_synthetic_coco
 
 from vitacman.config import compose
@@ -104,12 +105,18 @@ def test_parts_under_the_threshold_or_past_max_parts_are_not_searched():
 
 
 def test_cascade_checkpoints_load_and_evaluate(tmp_path):
+    """Two untrained nets, whose scores sit near their 0.01 prior: every detection is kept
+    (score threshold 0), and the weights come from a seed of the test's own, not from the
+    global state other tests leave."""
     root = write_synthetic_coco(tmp_path / "data", n_images=3, splits=("test",))
-    parts = export_weights(DetectorModule(model={"name": "detector", "kind": "detector",
-                                                 "net": TINY_NET}), tmp_path / "parts.pt")
     handle_net = {**TINY_NET, "image_size": [64, 64], "part_crops": {"margin": 0.2}}
-    handles = export_weights(DetectorModule(model={"name": "detector", "kind": "detector",
-                                                   "net": handle_net}), tmp_path / "handles.pt")
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        parts = export_weights(DetectorModule(model={"name": "detector", "kind": "detector",
+                                                     "net": TINY_NET}), tmp_path / "parts.pt")
+        handles = export_weights(DetectorModule(model={"name": "detector", "kind": "detector",
+                                                       "net": handle_net}),
+                                 tmp_path / "handles.pt")
     assert crop_margin(handles) == 0.2
     with pytest.raises(ValueError, match="not a handle detector"):
         load_cascade(parts, parts)
@@ -118,6 +125,7 @@ def test_cascade_checkpoints_load_and_evaluate(tmp_path):
     cfg = compose("eval", ["eval=detection", f"eval.checkpoint={parts}",
                            f"eval.handle_checkpoint={handles}", f"eval.dataset={root}",
                            "eval.progress=false", "eval.grid_images=2",
+                           "eval.score_threshold=0.0",  # untrained: scores near the 0.01 prior
                            "eval.cascade.part_score_threshold=0.0", "eval.hflip_tta=true"])
     run_eval(cfg, tmp_path / "out")
     results = json.loads((tmp_path / "out" / "results.json").read_text())
