@@ -55,6 +55,37 @@ def test_missing_and_unreadable_files(capture_files, tmp_path):
         read_capture(color, depth, tmp_path / "camera_missing.ini")
 
 
+def insert_chunk(png: bytes, kind: bytes, data: bytes) -> bytes:
+    """`png` with a chunk of type `kind` right after IHDR (CRC included)."""
+    import struct
+    import zlib
+
+    chunk = (struct.pack(">I", len(data)) + kind + data
+             + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+    return png[:33] + chunk + png[33:]  # signature (8) + IHDR (25)
+
+
+def test_sensor_pngs_with_a_private_obbc_chunk_are_read(capture_files, tmp_path, caplog):
+    """The Orbbec SDK's `obbc` chunk (reserved bit set): libpng refuses the file, we read it
+    with the same pixels."""
+    _, depth_path, _, _, depth = capture_files
+    sensor = tmp_path / "Depth_32x24.png"
+    sensor.write_bytes(insert_chunk(depth_path.read_bytes(), b"obbc", bytes(range(64))))
+    assert cv2.imread(str(sensor), cv2.IMREAD_UNCHANGED) is None  # what OpenCV alone does
+    with caplog.at_level("INFO", logger="vitacman.capture.images"):
+        got = read_depth(sensor)
+    np.testing.assert_array_equal(got, read_depth(depth_path))
+    assert any("obbc" in r.getMessage() for r in caplog.records)
+    colour, _, _, rgb, _ = capture_files
+    shot = tmp_path / "Color.png"
+    shot.write_bytes(insert_chunk(colour.read_bytes(), b"obbc", b"\x01\x02"))
+    np.testing.assert_array_equal(read_color(shot), rgb)
+    broken = tmp_path / "broken.png"  # a critical chunk cut short is still an error
+    broken.write_bytes(depth_path.read_bytes()[:60])
+    with pytest.raises(CaptureError, match="broken.png: not a readable image.*16-bit PNG"):
+        read_depth(broken)
+
+
 def test_wrong_depth_dtype(tmp_path):
     path = tmp_path / "depth8.png"
     cv2.imwrite(str(path), np.full((8, 8), 100, np.uint8))

@@ -105,7 +105,7 @@ def test_sdk_layout_is_read_with_opencv_order_and_metres(tmp_path):
     np.testing.assert_array_equal(p.T_color_depth[:3, :3], np.eye(3))
 
 
-@pytest.mark.parametrize("section,key", [("DepthDistortion", "k5"), ("D2CTransformParam", "trans2"),
+@pytest.mark.parametrize("section,key", [("DepthIntrinsic", "cx"), ("D2CTransformParam", "trans2"),
                                          ("ColorIntrinsic", "height")])
 def test_missing_key_names_file_and_key(tmp_path, section, key):
     lines = SDK_TEXT.splitlines()
@@ -115,6 +115,21 @@ def test_missing_key_names_file_and_key(tmp_path, section, key):
     path.write_text("\n".join(lines[:drop] + lines[drop + 1:]))
     with pytest.raises(CameraFileError, match=rf"broken\.ini.*'{key}'.*\[{section}\]"):
         read_orbbec_ini(path)
+
+
+def test_missing_distortion_terms_are_zero_and_logged(tmp_path, caplog):
+    """Femto Bolt files without k4-k6: taken as 0, as the SDK's parser does, and said so."""
+    lines = [line for line in SDK_TEXT.splitlines()
+             if not (line.startswith(("k4=", "k5=", "k6=")))]
+    path = tmp_path / "no_k456.ini"
+    path.write_text("\n".join(lines))
+    with caplog.at_level("INFO", logger="vitacman.capture.orbbec"):
+        p = read_orbbec_ini(path)
+    np.testing.assert_array_equal(p.depth_distortion, [5.4, 3.1, 3e-5, -6e-5, 0.16, 0, 0, 0])
+    assert p.color_distortion[5:].tolist() == [0.0, 0.0, 0.0]
+    said = [r.getMessage() for r in caplog.records]
+    assert any("[DepthDistortion] has no k4, k5, k6: taken as 0" in m for m in said), said
+    assert any("[ColorDistortion] has no k4, k5, k6" in m for m in said), said
 
 
 def test_missing_section_and_file_and_bad_number(tmp_path):

@@ -6,6 +6,8 @@ Every failure raises `CaptureError` naming the file (camera files: its subclass
 
 from __future__ import annotations
 
+import logging
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,14 +16,53 @@ import numpy as np
 
 from vitacman.capture.orbbec import CameraParams, CaptureError, read_camera_file
 
+log = logging.getLogger(__name__)
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+READ_FORMATS = "PNG or JPG (8-bit colour), 16-bit PNG (depth)"
+
+
+def strip_private_png_chunks(data: bytes) -> tuple[bytes, list[str]]:
+    """The PNG `data` without its private ancillary chunks, and the names removed.
+
+    The Orbbec SDK writes a chunk named `obbc` into its PNGs. Its third letter is lowercase,
+    which sets the bit the PNG specification reserves, and libpng (OpenCV's decoder) refuses
+    the whole file for it. An ancillary chunk (first letter lowercase) never carries pixels, so
+    dropping the private ones (second letter lowercase) or reserved-bit ones leaves the image
+    exactly as written. Data that is not a well-formed PNG comes back unchanged.
+    """
+    if not data.startswith(PNG_SIGNATURE):
+        return data, []
+    out, removed, at = [PNG_SIGNATURE], [], len(PNG_SIGNATURE)
+    while at + 8 <= len(data):
+        (length,) = struct.unpack(">I", data[at:at + 4])
+        kind = data[at + 4:at + 8]
+        end = at + 12 + length
+        if end > len(data):
+            return data, []
+        ancillary, private, reserved = (bool(kind[i] & 0x20) for i in (0, 1, 2))
+        if ancillary and (private or reserved):
+            removed.append(kind.decode("latin-1"))
+        else:
+            out.append(data[at:end])
+        at = end
+    return b"".join(out), removed
+
 
 def _imread(path: Path, flags: int) -> np.ndarray:
     if not path.is_file():
         raise CaptureError(f"{path}: file not found")
     data = np.fromfile(str(path), dtype=np.uint8)
     image = cv2.imdecode(data, flags) if data.size else None
+    if image is None and data.size:
+        cleaned, removed = strip_private_png_chunks(data.tobytes())
+        if removed:
+            image = cv2.imdecode(np.frombuffer(cleaned, np.uint8), flags)
+            if image is not None:
+                log.info("%s: read without its private PNG chunk(s) %s (written by the sensor's "
+                         "SDK; they hold no pixels)", path, ", ".join(removed))
     if image is None:
-        raise CaptureError(f"{path}: not a readable image")
+        raise CaptureError(f"{path}: not a readable image (formats read: {READ_FORMATS})")
     return image
 
 

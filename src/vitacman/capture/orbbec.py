@@ -3,7 +3,8 @@
 Orbbec `.ini` layout (the key names the Orbbec SDK's own Femto Bolt parser reads)::
 
     [ColorIntrinsic]      fx, fy, cx, cy (pixels), width, height
-    [ColorDistortion]     k1, k2, k3, k4, k5, k6, p1, p2   (Brown-Conrady K6)
+    [ColorDistortion]     k1, k2, k3, k4, k5, k6, p1, p2   (Brown-Conrady K6; a missing
+                          term is 0, as in the SDK's parser; the log says which)
     [DepthIntrinsic]      fx, fy, cx, cy, width, height
     [DepthDistortion]     k1, k2, k3, k4, k5, k6, p1, p2
     [D2CTransformParam]   rot0 .. rot8 (row-major R), trans0 .. trans2 (millimetres)
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import configparser
 import json
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,6 +41,8 @@ INTRINSIC_KEYS = ("fx", "fy", "cx", "cy", "width", "height")
 DISTORTION_KEYS = ("k1", "k2", "k3", "k4", "k5", "k6", "p1", "p2")
 ROT_KEYS = tuple(f"rot{i}" for i in range(9))
 TRANS_KEYS = tuple(f"trans{i}" for i in range(3))
+
+log = logging.getLogger(__name__)
 
 
 class CaptureError(ValueError):
@@ -91,13 +95,22 @@ class CameraParams:
 
 
 # --- Orbbec .ini -------------------------------------------------------------------------------
-def _section(cfg: configparser.ConfigParser, path: Path, name: str, keys) -> dict[str, float]:
+def _section(cfg: configparser.ConfigParser, path: Path, name: str, keys,
+             default: float | None = None) -> dict[str, float]:
+    """The keys of section [name] as floats; a missing key is an error, or `default` (logged)."""
     if not cfg.has_section(name):
         raise CameraFileError(f"{path}: missing section [{name}]")
     out = {}
+    missing = [key for key in keys if not cfg.has_option(name, key)]
+    if missing and default is None:
+        raise CameraFileError(f"{path}: missing key '{missing[0]}' in section [{name}]")
+    if missing:
+        log.info("%s: [%s] has no %s: taken as %g, as the Orbbec SDK does", path, name,
+                 ", ".join(missing), default)
+        out.update(dict.fromkeys(missing, float(default)))
     for key in keys:
-        if not cfg.has_option(name, key):
-            raise CameraFileError(f"{path}: missing key '{key}' in section [{name}]")
+        if key in out:
+            continue
         raw = cfg.get(name, key)
         try:
             out[key] = float(raw)
@@ -129,8 +142,8 @@ def read_orbbec_ini(path: str | Path) -> CameraParams:
                         "ColorIntrinsic")
     depth = _intrinsics(_section(cfg, path, "DepthIntrinsic", INTRINSIC_KEYS), path,
                         "DepthIntrinsic")
-    color_d = _opencv_order(_section(cfg, path, "ColorDistortion", DISTORTION_KEYS))
-    depth_d = _opencv_order(_section(cfg, path, "DepthDistortion", DISTORTION_KEYS))
+    color_d = _opencv_order(_section(cfg, path, "ColorDistortion", DISTORTION_KEYS, 0.0))
+    depth_d = _opencv_order(_section(cfg, path, "DepthDistortion", DISTORTION_KEYS, 0.0))
     d2c = _section(cfg, path, "D2CTransformParam", ROT_KEYS + TRANS_KEYS)
     T = np.eye(4)
     T[:3, :3] = np.array([d2c[k] for k in ROT_KEYS]).reshape(3, 3)
