@@ -127,7 +127,13 @@ def test_a_part_without_handle_is_reported_with_reasons(capture, frame, tmp_path
         "_target_": "vitacman.direction.NormalOnlyEstimator"}})
     result = run_pipeline(frame, DoorsOnly(truth.movable_ids, truth.holdable_ids),
                           GroundTruthMasker(truth.movable_ids, truth.holdable_ids), stage)
+    (tmp_path / "masks").mkdir()
+    for stale in ("pair_00_holdable.png", "pair_03_movable.png"):  # an earlier run's, here
+        (tmp_path / "masks" / stale).write_bytes(b"from an earlier run")
     write_outputs(result, tmp_path, GripperModel())
+    listed = {p[key] for p in json.loads((tmp_path / "pairs.json").read_text())["pairs"]
+              for key in ("movable_mask", "holdable_mask") if p[key]}
+    assert {f"masks/{p.name}" for p in (tmp_path / "masks").iterdir()} == listed
     (grasp,) = json.loads((tmp_path / "grasp_info.json").read_text())["pairs"]
     assert grasp["grasp"] is None and "no handle" in grasp["reason"]
     (direction,) = json.loads((tmp_path / "direction.json").read_text())["pairs"]

@@ -136,7 +136,9 @@ def write_outputs(result: InferenceResult, out_dir: str | Path, gripper: Gripper
     """Write every output into out_dir; returns {name: path}. Files (all in the colour camera
     frame): color.png, depth.png (registered sensor depth, 16-bit mm), depth_refined.png,
     normals.png, masks/pair_XX_{movable,holdable}.png, pairs.json (boxes, scores, mask files,
-    overlaps, unpaired handles), grasp_info.json, direction.json, scene.ply, overlay.png."""
+    overlaps, unpaired handles), grasp_info.json, direction.json, scene.ply, overlay.png.
+    Mask files of an earlier run into the same folder are removed first, so that the masks on
+    disk are those pairs.json lists."""
     settings = settings or PipelineSettings()
     out = Path(out_dir)
     frame, det = result.frame, result.detections
@@ -154,6 +156,8 @@ def write_outputs(result: InferenceResult, out_dir: str | Path, gripper: Gripper
                 "box_xyxy": _vec(det.boxes_xyxy[i]), "score": float(det.scores[i]),
                 "mask_pixels": int(det.masks[i].sum())}
 
+    for stale in sorted((out / "masks").glob("pair_*.png")):  # a rerun's fewer pairs
+        stale.unlink()
     pairs, grasps, directions = [], [], []
     for i, part in enumerate(result.parts):
         p = part.pair
