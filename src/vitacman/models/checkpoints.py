@@ -17,13 +17,40 @@ def checkpoint_model_name(path: str | Path) -> str | None:
     return ckpt.get("name")
 
 
+#: key prefixes that wrappers add to a released state dict (DDP, torch.compile)
+WRAPPER_PREFIXES = ("module.", "_orig_mod.")
+
+
 def read_net_state(path: str | Path) -> tuple[dict | None, dict]:
     """(the recorded model config or None, the network's state dict) of a Lightning checkpoint,
-    an exported weights file or a released checkpoint (a dict with key `model`)."""
+    an exported weights file or a released checkpoint (a dict with key `model`; wrapper
+    prefixes such as DDP's `module.` are removed)."""
     ckpt = torch.load(path, map_location="cpu", weights_only=True)
     if "state_dict" in ckpt and "hyper_parameters" in ckpt:
         return ckpt["hyper_parameters"]["model"], {
             k[4:]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
     if "model" in ckpt:
-        return ckpt.get("config"), ckpt["model"]
+        state = dict(ckpt["model"])
+        for prefix in WRAPPER_PREFIXES:
+            if state and all(k.startswith(prefix) for k in state):
+                state = {k[len(prefix):]: v for k, v in state.items()}
+        return ckpt.get("config"), state
     raise ValueError(f"{path}: neither a Lightning checkpoint nor a dict with key 'model'")
+
+
+def check_state(net: torch.nn.Module, state: dict, path: str | Path, model: str) -> None:
+    """ValueError naming the file, the model and the first tensor that is missing, unexpected
+    or of another shape, when `state` does not fit `net` exactly."""
+    want = net.state_dict()
+    missing = [k for k in want if k not in state]
+    extra = [k for k in state if k not in want]
+    shapes = [k for k in want if k in state and tuple(state[k].shape) != tuple(want[k].shape)]
+    if not (missing or extra or shapes):
+        return
+    if shapes:
+        k = shapes[0]
+        first = f"{k} is {tuple(state[k].shape)} in the file, {tuple(want[k].shape)} in the model"
+    else:
+        first = f"missing {missing[0]}" if missing else f"unexpected {extra[0]}"
+    raise ValueError(f"{path}: does not fit model {model!r} ({len(missing)} tensors missing, "
+                     f"{len(extra)} unexpected, {len(shapes)} of another shape; first: {first})")

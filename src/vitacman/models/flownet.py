@@ -10,8 +10,12 @@ a millimetre, not of a metre), multiplied by the movable mask when `mask_output`
 choice: the target is zero off the part and the direction estimators read the flow on the part
 only, so the head spends its capacity there; the weights are the same either way).
 
-Module names (`sa1`..`sa4`, `fp4`..`fp1`, `mlp_out`) follow the published model, so a released
-state dict (`{"model": state_dict}`) loads into the same sizes.
+Module names (`sa1`..`sa4`, `fp4`..`fp1`, `mlp_out`) follow the published model. `official`
+builds the layout of the authors' released PartFlowNet exactly (`conf/model/flownet_official.yaml`:
+its FP widths, `mlps` names, a two-layer head whose last convolution has no bias, no dropout,
+and the conventions of its pytorch3d ops, see `vitacman.models.pointnet2`), so that their
+checkpoint loads (`load_flow_model(path, expect_name="flownet_official")`) and computes what
+it was trained to.
 """
 
 from __future__ import annotations
@@ -49,7 +53,7 @@ class FlowNet(nn.Module):
     def __init__(self, in_features: Sequence[str] = ("mask", "normals"),
                  sa: Sequence[Mapping] = PAPER_SA, fp: Sequence[Sequence[int]] = PAPER_FP,
                  head: Sequence[int] = PAPER_HEAD, dropout: float = 0.5,
-                 output_scale: float = 1.0, mask_output: bool = False):
+                 output_scale: float = 1.0, mask_output: bool = False, official: bool = False):
         super().__init__()
         unknown = set(in_features) - set(FEATURE_CHANNELS)
         if unknown or len(sa) != 4 or len(fp) != 4:
@@ -62,23 +66,25 @@ class FlowNet(nn.Module):
         channels = [c_in]
         for i, level in enumerate(sa, start=1):
             module = SetAbstractionMSG(level["npoint_ratio"], level["radii"], level["nsamples"],
-                                       channels[-1], level["mlps"])
+                                       channels[-1], level["mlps"], official)
             self.add_module(f"sa{i}", module)
             channels.append(module.out_channels)
         c_up = channels[4]
         for i in (4, 3, 2, 1):  # fp4 merges sa4 into sa3's level, ..., fp1 onto the input
-            module = FeaturePropagation([c_up + channels[i - 1], *fp[i - 1]])
+            module = FeaturePropagation([c_up + channels[i - 1], *fp[i - 1]], official)
             self.add_module(f"fp{i}", module)
             c_up = module.out_channels
         widths = [c_up, *head]
         layers: list[nn.Module] = []
         for a, b in zip(widths[:-1], widths[1:], strict=True):
             layers += [PointwiseConv(a, b, dim=1), PointwiseBatchNorm(b), nn.ReLU()]
-        self.mlp_out = nn.Sequential(*layers, nn.Dropout(dropout),
-                                     PointwiseConv(widths[-1], 3, dim=1, bias=True))
+        regularise = [] if official else [nn.Dropout(dropout)]
+        self.mlp_out = nn.Sequential(*layers, *regularise,
+                                     PointwiseConv(widths[-1], 3, dim=1, bias=not official))
         # start from the zero flow: flows are centimetres, a random head would predict metres
         nn.init.zeros_(self.mlp_out[-1].weight)
-        nn.init.zeros_(self.mlp_out[-1].bias)
+        if self.mlp_out[-1].bias is not None:
+            nn.init.zeros_(self.mlp_out[-1].bias)
 
     def features(self, normals: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """Per-point input features (B, N, C) from normals (B, N, 3) and mask (B, N)."""
@@ -108,4 +114,4 @@ def build_flownet(cfg: Mapping) -> FlowNet:
                    sa=cfg.get("sa", PAPER_SA), fp=cfg.get("fp", PAPER_FP),
                    head=cfg.get("head", PAPER_HEAD), dropout=cfg.get("dropout", 0.5),
                    output_scale=cfg.get("output_scale", 1.0),
-                   mask_output=cfg.get("mask_output", False))
+                   mask_output=cfg.get("mask_output", False), official=cfg.get("official", False))

@@ -10,6 +10,13 @@ CUDA kernels' semantics (Qi et al. 2017):
   left over repeat the first one found (a centroid is a point of the cloud, so one exists).
 - `three_interpolate`: inverse-distance weights of the 3 nearest known points.
 
+`official=True` on the set-abstraction and feature-propagation modules follows instead the
+conventions of the authors' released PartFlowNet (pytorch3d ops), so that its weights compute
+what they were trained to: grouped features before the relative coordinates, empty ball-query
+slots as a zero point with zero features (pytorch3d pads with index -1), interpolation weights
+1/d^2 (pytorch3d's `knn_points` returns squared distances), the skip features before the
+interpolated ones, and the FP layers named `mlps`.
+
 The shared MLPs keep the published module layout (1x1 `Conv2d`/`Conv1d` weights, batch norm,
 ReLU, in an `nn.Sequential`), so released state dicts load unchanged; they run as matrix
 products on channels-last tensors (`PointwiseConv`, `PointwiseBatchNorm`), and the first layer
@@ -75,10 +82,10 @@ def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
 
 @torch.no_grad()
 def ball_query(xyz: torch.Tensor, centroids: torch.Tensor, radius: float, nsample: int,
-               sqdist: torch.Tensor | None = None) -> torch.Tensor:
+               sqdist: torch.Tensor | None = None, pad_first: bool = True) -> torch.Tensor:
     """Indices (B, S, nsample) of the first nsample points of xyz (B, N, 3) within `radius` of
-    each centroid (B, S, 3), padded with the first one; `sqdist` (B, S, N) may be passed in to
-    share it between radii.
+    each centroid (B, S, 3), padded with the first one (`pad_first=False`: with N, past the
+    last point); `sqdist` (B, S, N) may be passed in to share it between radii.
 
     No sort: the running count of points inside (B, S, N) is non-decreasing along N, so the
     j-th point inside is where the count first reaches j (a binary search per slot)."""
@@ -88,19 +95,22 @@ def ball_query(xyz: torch.Tensor, centroids: torch.Tensor, radius: float, nsampl
     count = (sqdist <= radius * radius).cumsum(-1, dtype=torch.int32)
     slots = torch.arange(1, nsample + 1, device=xyz.device, dtype=torch.int32)
     idx = torch.searchsorted(count, slots.expand(*count.shape[:2], nsample).contiguous())
-    return torch.where(idx == N, idx[..., :1], idx)
+    return torch.where(idx == N, idx[..., :1], idx) if pad_first else idx
 
 
 def three_interpolate(xyz: torch.Tensor, known_xyz: torch.Tensor, known_feats: torch.Tensor,
-                      eps: float = 1e-8) -> torch.Tensor:
+                      eps: float = 1e-8, power: int = 1) -> torch.Tensor:
     """Features (B, N, C) at xyz (B, N, 3), interpolated from known_feats (B, M, C) at
-    known_xyz (B, M, 3) with weights 1/d (Euclidean) of the 3 (or M, if fewer) nearest."""
+    known_xyz (B, M, 3) with weights 1/(d^power + eps) (d Euclidean) of the 3 (or M, if
+    fewer) nearest."""
+    if power not in (1, 2):
+        raise ValueError(f"three_interpolate: power must be 1 or 2, got {power}")
     M = known_xyz.shape[1]
     if M == 1:
         return known_feats.expand(-1, xyz.shape[1], -1)
     with torch.no_grad():
         d2, idx = square_distance(xyz, known_xyz).topk(min(3, M), dim=-1, largest=False)
-        w = 1.0 / (d2.sqrt() + eps)
+        w = 1.0 / ((d2.sqrt() if power == 1 else d2) + eps)
         w = (w / w.sum(-1, keepdim=True)).to(known_feats.dtype)  # (B, N, 3)
     neighbours = gather_points(known_feats, idx)  # (B, N, 3, C)
     return (w[..., None] * neighbours).sum(2)
@@ -145,14 +155,15 @@ def shared_mlp(widths: Sequence[int], dim: int = 2) -> nn.Sequential:
 class SetAbstractionMSG(nn.Module):
     """Multi-scale grouping set abstraction: FPS centroids, one ball query + shared MLP + max
     pool per radius, outputs concatenated. Relative coordinates (p - centroid) are always
-    prepended to the grouped features ("use_xyz")."""
+    prepended to the grouped features ("use_xyz"); appended with `official` (see the module)."""
 
     def __init__(self, npoint_ratio: int, radii: Sequence[float], nsamples: Sequence[int],
-                 in_channels: int, mlps: Sequence[Sequence[int]]):
+                 in_channels: int, mlps: Sequence[Sequence[int]], official: bool = False):
         super().__init__()
         if not len(radii) == len(nsamples) == len(mlps):
             raise ValueError("SetAbstractionMSG: radii, nsamples and mlps need one entry per scale")
         self.npoint_ratio, self.radii, self.nsamples = npoint_ratio, list(radii), list(nsamples)
+        self.official = bool(official)
         self.mlps = nn.ModuleList(shared_mlp([in_channels + 3, *widths]) for widths in mlps)
         self.out_channels = sum(widths[-1] for widths in mlps)
 
@@ -162,33 +173,39 @@ class SetAbstractionMSG(nn.Module):
         centroids = gather_points(xyz, farthest_point_sample(xyz, npoint))
         sqdist = square_distance(centroids, xyz)
         dtype = torch.promote_types(xyz.dtype, torch.float32)
-        point_in = (xyz if feats is None else torch.cat([xyz, feats], dim=-1)).to(dtype)
+        parts = [xyz] if feats is None else [feats, xyz] if self.official else [xyz, feats]
+        point_in = torch.cat(parts, dim=-1).to(dtype)
+        if self.official:  # a zero point with zero features, at index N, for the empty slots
+            point_in = F.pad(point_in, (0, 0, 0, 1))
+        xyz_columns = slice(-3, None) if self.official else slice(0, 3)
         out = []
         for radius, nsample, mlp in zip(self.radii, self.nsamples, self.mlps, strict=True):
-            idx = ball_query(xyz, centroids, radius, nsample, sqdist)
+            idx = ball_query(xyz, centroids, radius, nsample, sqdist, pad_first=not self.official)
             # float32 also under autocast: W p - W c must keep the centimetres of p - c
             with torch.autocast(xyz.device.type, enabled=False):
                 first = mlp[0].matrix.to(point_in.dtype)  # (C1, 3 + C); xyz columns: p - c
                 h = (gather_points(F.linear(point_in, first), idx)
-                     - F.linear(centroids, first[:, :3])[:, :, None, :])  # (B, S, K, C1)
+                     - F.linear(centroids, first[:, xyz_columns])[:, :, None, :])  # (B,S,K,C1)
             out.append(mlp[1:](h).amax(2))
         return centroids, torch.cat(out, dim=-1)
 
 
 class FeaturePropagation(nn.Module):
     """Interpolate coarse features onto the finer level (3-NN inverse distance), concatenate
-    the finer level's skip features, shared MLP."""
+    the finer level's skip features (before them with `official`, see the module), shared MLP
+    (named `mlp`, or `mlps` with `official`)."""
 
-    def __init__(self, widths: Sequence[int]):
+    def __init__(self, widths: Sequence[int], official: bool = False):
         super().__init__()
-        self.mlp = shared_mlp(widths, dim=1)
+        self.official = bool(official)
+        self.add_module("mlps" if self.official else "mlp", shared_mlp(widths, dim=1))
         self.out_channels = widths[-1]
 
     def forward(self, xyz: torch.Tensor, known_xyz: torch.Tensor, skip: torch.Tensor | None,
                 known_feats: torch.Tensor) -> torch.Tensor:
         """xyz (B, N, 3), known_xyz (B, M, 3), skip (B, N, C_s) or None, known_feats (B, M, C)
         -> (B, N, C')."""
-        h = three_interpolate(xyz, known_xyz, known_feats)
+        h = three_interpolate(xyz, known_xyz, known_feats, power=2 if self.official else 1)
         if skip is not None:
-            h = torch.cat([h, skip], dim=-1)
-        return self.mlp(h)
+            h = torch.cat([skip, h] if self.official else [h, skip], dim=-1)
+        return (self.mlps if self.official else self.mlp)(h)
