@@ -360,3 +360,56 @@ def test_a_learned_detector_checkpoint_runs_through_the_pipeline(capture, frame,
     two_stage = cascade.predict(frame.rgb)
     assert two_stage.image_size == (height, width) and (two_stage.labels == HOLDABLE).any()
     assert (two_stage.boxes_xyxy[:, [0, 2]] <= width).all()
+
+
+def test_box_prompts_drive_the_pipeline_on_the_sensor_format(capture, tmp_path):
+    """detector=prompts: hand-drawn boxes (here the boxes of the rendered part ids, moved into
+    the raw colour image through the lens distortion) -> region masks, a paired handle, a grasp
+    and a Normal-only direction within its tolerance of the truth."""
+    import cv2
+
+    from vitacman.perception.masks import box_of_mask
+
+    synthetic, paths = capture
+    truth, cam = synthetic.ground_truth, synthetic.camera
+    prompts = []
+    for category, ids in ((MOVABLE, truth.movable_ids), (HOLDABLE, truth.holdable_ids)):
+        x0, y0, x1, y1 = box_of_mask(ids == 1)
+        corners = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1]], np.float64) - 0.5
+        rays = cv2.undistortPoints(corners[:, None], cam.color.K, None)[:, 0]  # K^-1, no lens
+        raw = cv2.projectPoints(np.c_[rays, np.ones(4)], np.zeros(3), np.zeros(3),
+                                cam.color.K, cam.color_distortion)[0][:, 0] + 0.5
+        lo, hi = raw.min(0), raw.max(0)
+        prompts.append({"bbox": [*lo.tolist(), *(hi - lo).tolist()], "category_id": int(category),
+                        "score": 0.9})
+    boxes = tmp_path / "boxes.json"
+    boxes.write_text(json.dumps(prompts))
+    done = subprocess.run(
+        [str(BIN / "vitacman-infer"), f"capture.color={paths['color']}",
+         f"capture.depth={paths['depth']}", f"capture.camera={paths['camera']}",
+         "detector=prompts", f"detector.prompts={boxes}", "mask=region",
+         f"paths.output_dir={tmp_path}"], capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr
+    (run_dir,) = (tmp_path / "infer" / "runs").iterdir()
+    (pair,) = json.loads((run_dir / "pairs.json").read_text())["pairs"]
+    assert pair["holdable"] is not None and pair["movable"]["score"] == pytest.approx(0.9)
+    mask = cv2.imread(str(run_dir / pair["movable_mask"]), cv2.IMREAD_UNCHANGED) > 0
+    door = truth.movable_ids == 1
+    assert (mask & door).sum() / (mask | door).sum() > 0.8
+    (g,) = json.loads((run_dir / "grasp_info.json").read_text())["pairs"]
+    assert g["grasp"] is not None, g["reason"]
+    (d,) = json.loads((run_dir / "direction.json").read_text())["pairs"]
+    assert angle_deg(np.asarray(d["direction"]), truth.direction(1, d["point"])) < NORMAL_TOL_DEG
+
+    bad = tmp_path / "bad.json"
+    for entries, message in (([], "no boxes"),
+                             ([{"bbox": [1, 1, 5, 5], "category_id": 3}], "category_id 3"),
+                             ([{"bbox": [-4, 1, 5, 5], "category_id": 2}], "reaches outside")):
+        bad.write_text(json.dumps(entries))
+        failed = subprocess.run(
+            [str(BIN / "vitacman-infer"), f"capture.color={paths['color']}",
+             f"capture.depth={paths['depth']}", f"capture.camera={paths['camera']}",
+             "detector=prompts", f"detector.prompts={bad}", f"paths.output_dir={tmp_path}"],
+            capture_output=True, text=True, timeout=180)
+        assert failed.returncode == 1 and message in failed.stderr, failed.stderr[-500:]
+        assert "Traceback" not in failed.stderr
