@@ -6,6 +6,11 @@ camera: ???             # Orbbec .ini export or plain JSON intrinsics (vitacman.
 ground_truth: null      # a synthetic capture's ground_truth.json (detector/mask=ground_truth, oracle)
 edge_threshold: 0.03    # drop pixels whose 3x3 (max - min) / depth exceeds this (0 = keep all)
 normal_edge_threshold: 0.05
+normal_grid: depth      # depth: normals where the depth was measured, carried to colour pixels
+                        # (less noise on a colour grid finer than the depth grid); color: from
+                        # the registered (or refined) depth at colour resolution
+normal_window: 5        # depth grid: depth averaged over 5x5 depth pixels first (1 cm at 1 m on
+                        # a Femto Bolt: below a handle's width, above the mm steps); 1 = none
 max_footprint: 4        # registration: colour pixels a side one depth pixel may fill
 footprint_scale: 1.2    # registration: growth of a depth pixel's footprint (no cracks)
 depth_refiner: none     # none | depth_anything_v2

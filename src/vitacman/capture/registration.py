@@ -78,7 +78,7 @@ def undistort_depth(depth: np.ndarray, intr: Intrinsics, distortion) -> np.ndarr
 
 def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrinsics,
                    T_color_depth: np.ndarray, max_footprint: int = 4,
-                   footprint_scale: float = 1.2) -> np.ndarray:
+                   footprint_scale: float = 1.2, return_source: bool = False):
     """Undistorted depth (H_d, W_d) in metres -> depth in the (undistorted) colour frame.
 
     Every valid depth pixel is unprojected, moved to the colour camera by T_color_depth and
@@ -90,7 +90,9 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     pixel), so slanted surfaces register without a staircase. Where several land on one colour
     pixel the nearest wins (z-buffer).
     Vectorised: the only Python loop runs over footprint offsets, not pixels.
-    Returns (H_c, W_c) float32 metres, 0 where nothing landed.
+    Returns (H_c, W_c) float32 metres, 0 where nothing landed; with `return_source` also the
+    (H_c, W_c) int64 flat index into the depth image of the depth pixel that won each colour
+    pixel (-1 where nothing landed), to carry what was computed on the depth grid along.
     """
     # float32 throughout (python-float constants keep it so): ~1e-4 px, ~0.1 um at 1 m
     depth = np.asarray(depth, dtype=np.float32)
@@ -98,8 +100,11 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     valid = np.isfinite(depth) & (depth > 0)
     vv, uu = np.nonzero(valid)
     vv, uu = vv.astype(np.float32), uu.astype(np.float32)
+    empty = np.zeros((color_intr.height, color_intr.width), np.float32)
+    nothing = np.full(empty.shape, -1, np.int64)
     if uu.size == 0:
-        return np.zeros((color_intr.height, color_intr.width), np.float32)
+        return (empty, nothing) if return_source else empty
+    source = np.flatnonzero(valid.ravel())
     # geometry.unproject_depth's pinhole model, on the valid pixels only (a third of its time)
     z = depth[valid]
     fxd, fyd = float(depth_intr.fx), float(depth_intr.fy)
@@ -149,12 +154,13 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     ok &= np.isfinite(lo_u) & np.isfinite(lo_v) & (hi_u >= 0) & (hi_v >= 0)
     ok &= (lo_u < color_intr.width) & (lo_v < color_intr.height)
     lo_u, hi_u, lo_v, hi_v, zc = lo_u[ok], hi_u[ok], lo_v[ok], hi_v[ok], zc[ok]
+    source = source[ok]
     nrm, n_dot_p, z_range = [c[ok] for c in nrm], n_dot_p[ok], z_range[ok]
     lo_u, lo_v = lo_u.astype(np.int64), lo_v.astype(np.int64)
     nu, nv = (hi_u - lo_u).astype(np.int64), (hi_v - lo_v).astype(np.int64)
 
     W, H = color_intr.width, color_intr.height
-    keys = []
+    keys, sources = [], []
     for dv in range(int(nv.max(initial=0)) + 1):
         for du in range(int(nu.max(initial=0)) + 1):
             sel = np.flatnonzero((du <= nu) & (dv <= nv)) if du or dv else np.arange(nu.size)
@@ -173,16 +179,24 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
             zp = np.where(np.isfinite(zp), np.clip(zp, z0 - z_range[sel], z0 + z_range[sel]), z0)
             z_um = np.clip(np.round(zp * 1e6), 1, 2**32 - 1).astype(np.int64)  # micrometres
             keys.append(((v * W + u) << 32) | z_um)
+            sources.append(source[sel])
     if not keys:
-        return np.zeros((H, W), np.float32)
+        return (empty, nothing) if return_source else empty
     # z-buffer: sort by (pixel, z); the first key of each pixel holds its nearest z
-    keys = np.sort(np.concatenate(keys))
+    keys = np.concatenate(keys)
+    order = np.argsort(keys, kind="stable")
+    keys = keys[order]
     pixel = keys >> 32
     first = np.ones(keys.size, dtype=bool)
     first[1:] = pixel[1:] != pixel[:-1]
     out = np.zeros(H * W)
     out[pixel[first]] = (keys[first] & 0xFFFFFFFF) * 1e-6
-    return out.reshape(H, W).astype(np.float32)
+    out = out.reshape(H, W).astype(np.float32)
+    if not return_source:
+        return out
+    won = nothing.ravel().copy()
+    won[pixel[first]] = np.concatenate(sources)[order][first]
+    return out, won.reshape(H, W)
 
 
 def _depth_gradient(depth: np.ndarray, valid: np.ndarray, edge: float = 0.05
@@ -237,24 +251,97 @@ class RGBDFrame:
     refinement: RefinedDepth | None = None
 
 
+NORMAL_GRIDS = ("depth", "color")
+
+
+def smooth_depth(depth: np.ndarray, window: int, edge_threshold: float) -> np.ndarray:
+    """The mean of the valid depths in a `window` x `window` box around each valid pixel, over
+    those within `edge_threshold` (relative) of its own depth, so that no depth edge is blurred;
+    window 1: unchanged."""
+    if window <= 1:
+        return depth
+    d = np.asarray(depth, np.float64)
+    valid = d > 0
+    total, count = np.zeros_like(d), np.zeros_like(d)
+    r = window // 2
+    padded = np.pad(d, r)
+    H, W = d.shape
+    for dv in range(-r, r + 1):
+        for du in range(-r, r + 1):
+            other = padded[r + dv:r + dv + H, r + du:r + du + W]
+            near = (other > 0) & (np.abs(other - d) <= edge_threshold * d)
+            total += np.where(near, other, 0.0)
+            count += near
+    return np.where(valid, total / np.maximum(count, 1), 0.0)
+
+
+def depth_grid_normals(depth: np.ndarray, cam, source: np.ndarray, edge_threshold: float,
+                       window: int = 1, depth_edge_threshold: float | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Normals computed where the depth was measured, carried into the colour image.
+
+    The paper's right/down cross product on the undistorted depth image (depth camera frame),
+    rotated into the colour frame and turned to face the colour camera; each colour pixel takes
+    the normal of the depth pixel that registration put there (`source`, flat depth-image
+    indices, -1 for none). On the colour grid, finer than the depth grid, neighbouring pixels
+    share one depth pixel's plane and differences see its millimetre steps: measured in the
+    README's captures section. `window` > 1 first averages the depth over that many pixels a
+    side (`smooth_depth`): a millimetre step between neighbouring pixels a millimetre apart
+    tilts a one-pixel difference by tens of degrees. Returns normals (H_c, W_c, 3) and valid
+    (H_c, W_c)."""
+    if depth_edge_threshold:  # the colour image's depth-edge filter, where the depth was measured
+        depth = filter_depth_edges(depth, depth_edge_threshold)
+    smoothed = smooth_depth(depth, window, depth_edge_threshold or edge_threshold)
+    normals_d, valid_d = normals_from_depth(smoothed, cam.depth.K, edge_threshold)
+    T = np.asarray(cam.T_color_depth, np.float64)
+    normals_c = normals_d.reshape(-1, 3) @ T[:3, :3].T
+    has = source >= 0
+    idx = np.where(has, source, 0)
+    normals = normals_c[idx]
+    valid = has & valid_d.reshape(-1)[idx]
+    # face the colour camera: n . p < 0 for the point p the depth pixel measured
+    vv, uu = np.divmod(idx, depth.shape[1])
+    z = depth.reshape(-1)[idx].astype(np.float64)
+    Kd = cam.depth.K
+    p_d = np.stack([(uu - Kd[0, 2]) / Kd[0, 0] * z, (vv - Kd[1, 2]) / Kd[1, 1] * z, z], -1)
+    p_c = p_d @ T[:3, :3].T + T[:3, 3]
+    flip = (normals * p_c).sum(-1) > 0
+    normals[flip] *= -1
+    normals[~valid] = 0.0
+    return normals, valid
+
+
 def process_capture(raw: RawCapture, edge_threshold: float | None = 0.03,
                     normal_edge_threshold: float = 0.05, refiner: DepthRefiner | None = None,
-                    max_footprint: int = 4, footprint_scale: float = 1.2) -> RGBDFrame:
+                    max_footprint: int = 4, footprint_scale: float = 1.2,
+                    normal_grid: str = "depth", normal_window: int = 5) -> RGBDFrame:
     """Undistort both images, register depth into the colour frame, drop depth edges, refine
-    the depth (optional), normals from the final depth."""
+    the depth (optional), normals: on the depth grid where the depth was measured, from the
+    depth averaged over `normal_window` pixels a side (`normal_grid="depth"`, the default, see
+    `depth_grid_normals`), or from the final depth on the colour grid ("color", the paper's
+    scheme there); valid only where the final depth is."""
+    if normal_grid not in NORMAL_GRIDS:
+        raise ValueError(f"capture.normal_grid must be one of {NORMAL_GRIDS}, got {normal_grid!r}")
     cam = raw.camera
     rgb = undistort_color(raw.rgb, cam.color, cam.color_distortion)
     depth = undistort_depth(raw.depth, cam.depth, cam.depth_distortion)
-    registered = register_depth(depth, cam.depth, cam.color, cam.T_color_depth,
-                                max_footprint=max_footprint, footprint_scale=footprint_scale)
+    registered, source = register_depth(depth, cam.depth, cam.color, cam.T_color_depth,
+                                        max_footprint=max_footprint,
+                                        footprint_scale=footprint_scale, return_source=True)
     if edge_threshold is not None and edge_threshold > 0:
         registered = filter_depth_edges(registered, edge_threshold)
     if not registered.any():
         raise CaptureError(f"{raw.paths['depth']}: no depth pixel lands in the colour image "
                            f"(check the D2C transform in {raw.paths['camera']})")
     refined = (refiner or NoRefiner())(rgb, registered)
-    normals, valid = normals_from_depth(refined.depth.astype(np.float64), cam.color.K,
-                                        normal_edge_threshold)
+    if normal_grid == "depth":
+        normals, valid = depth_grid_normals(depth, cam, source, normal_edge_threshold,
+                                            normal_window, edge_threshold)
+        valid &= refined.depth > 0
+        normals[~valid] = 0.0
+    else:
+        normals, valid = normals_from_depth(refined.depth.astype(np.float64), cam.color.K,
+                                            normal_edge_threshold)
     return RGBDFrame(rgb, refined.depth, cam.color, normals.astype(np.float32), valid,
                      sensor_depth=registered, refinement=refined)
 
@@ -268,4 +355,5 @@ def frame_from_config(cfg) -> RGBDFrame:
                            threshold=r.get("threshold"), seed=r.get("seed", 0))
     return process_capture(raw, cfg.get("edge_threshold", 0.03),
                            cfg.get("normal_edge_threshold", 0.05), refiner,
-                           cfg.get("max_footprint", 4), cfg.get("footprint_scale", 1.2))
+                           cfg.get("max_footprint", 4), cfg.get("footprint_scale", 1.2),
+                           cfg.get("normal_grid", "depth"), int(cfg.get("normal_window", 5)))

@@ -187,11 +187,11 @@ def run_pipeline(frame: RGBDFrame, detector, masker, direction: DirectionStage,
 
 
 # ----------------------------------------------------------------------------------- config
-def make_detector(cfg: Mapping, ground_truth=None, camera=None):
+def make_detector(cfg: Mapping, ground_truth=None, camera_file=None):
     """The detector of the `detector` config group: learned (a `vitacman-train model=detector`
     checkpoint; with `handle_checkpoint` the two-stage detector, `cascade` its settings),
-    prompts (boxes from a file, in the pixels of the capture's colour image: `camera`, its
-    CameraParams) or ground_truth (a synthetic capture's part-id images)."""
+    prompts (boxes from a file, in the pixels of the colour image of the capture whose camera
+    file is `camera_file`) or ground_truth (a synthetic capture's part-id images)."""
     name = cfg.get("name", "learned")
     if name == "prompts":
         from vitacman.perception.prompts import PromptDetector
@@ -199,8 +199,11 @@ def make_detector(cfg: Mapping, ground_truth=None, camera=None):
         if not cfg.get("prompts"):
             raise ValueError("detector=prompts needs detector.prompts=<boxes.json> (a JSON list "
                              "of {bbox: [x, y, w, h], category_id: 1 holdable | 2 movable})")
-        if camera is None:
+        from vitacman.capture import read_camera_file
+
+        if camera_file is None:
             raise ValueError("detector=prompts needs the capture's camera file")
+        camera = read_camera_file(camera_file)
         size = (camera.color.height, camera.color.width)
         return PromptDetector(cfg["prompts"], size, camera.color.K, camera.color_distortion)
     if name == "ground_truth":
@@ -287,7 +290,7 @@ def run_from_config(cfg, out_dir: str | Path) -> tuple[InferenceResult, dict[str
     is built before the capture is processed, so a bad setting fails fast."""
     from omegaconf import OmegaConf
 
-    from vitacman.capture import CaptureError, frame_from_config, read_camera_file
+    from vitacman.capture import CaptureError, frame_from_config
     from vitacman.capture.ground_truth import read_ground_truth
     from vitacman.config import CONF_DIR
     from vitacman.perception.grasp import load_gripper_config
@@ -309,7 +312,7 @@ def run_from_config(cfg, out_dir: str | Path) -> tuple[InferenceResult, dict[str
     settings = PipelineSettings(**plain.get("pipeline", {}))
     masker, mask_stage = make_masker(plain["mask"], truth)
     stage = make_direction_stage(plain["direction"], truth, settings.ground_truth_flow_delta)
-    detector = make_detector(plain["detector"], truth, read_camera_file(capture["camera"]))
+    detector = make_detector(plain["detector"], truth, capture["camera"])
 
     frame = frame_from_config(capture)
     if truth is not None and truth.movable_ids.shape != frame.depth.shape:
