@@ -128,3 +128,30 @@ def test_ground_truth_matches_the_rendered_door(synthetic):
     # its ground-truth flow is the joint's rigid motion: lengths grow with the distance
     flow = truth.flow(1, points[door], 0.02)
     np.testing.assert_allclose(np.linalg.norm(flow, axis=1), 2 * dist * np.sin(0.01), rtol=1e-6)
+
+
+def test_the_undistortion_border_takes_no_depth(synthetic):
+    """Keeping the camera matrix leaves a black border in the undistorted colour image; no
+    depth (so no point of scene.ply, no mask, no normal) is kept there."""
+    from vitacman.capture import process_capture, read_capture
+    from vitacman.capture.registration import (
+        color_coverage,
+        register_depth,
+        undistort_color,
+        undistort_depth,
+    )
+
+    capture, paths = synthetic
+    raw = read_capture(paths["color"], paths["depth"], paths["camera"])
+    cam = raw.camera
+    covered = color_coverage(cam.color, cam.color_distortion)
+    rgb = undistort_color(raw.rgb, cam.color, cam.color_distortion)
+    border = rgb[~covered].max(-1)  # black, but for the bilinear seam along its inner edge
+    assert (~covered).sum() > 500 and (border == 0).mean() > 0.7
+    assert border.mean() < 0.25 * rgb[covered].max(-1).mean()
+    landed = register_depth(undistort_depth(raw.depth, cam.depth, cam.depth_distortion),
+                            cam.depth, cam.color, cam.T_color_depth)
+    assert (landed[~covered] > 0).sum() > 100  # the depth camera sees past the border
+    frame = process_capture(raw)
+    assert (frame.depth[~covered] == 0).all() and not frame.normals_valid[~covered].any()
+    assert (frame.depth[covered] > 0).sum() > 0.9 * (landed[covered] > 0).sum()

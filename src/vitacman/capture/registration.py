@@ -65,6 +65,17 @@ def undistort_color(rgb: np.ndarray, intr: Intrinsics, distortion) -> np.ndarray
     return cv2.remap(rgb, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
 
 
+def color_coverage(intr: Intrinsics, distortion) -> np.ndarray:
+    """(H, W) bool: the pixels of the undistorted colour image (same K) whose source lies inside
+    the raw image, i.e. those that take a colour; the rest is the black border that keeping
+    the camera matrix leaves (all True without distortion)."""
+    width, height = _size(intr)
+    if not np.any(distortion):
+        return np.ones((height, width), bool)
+    mx, my = undistort_maps(intr, distortion)
+    return (mx >= 0) & (mx <= width - 1) & (my >= 0) & (my <= height - 1)
+
+
 def undistort_depth(depth: np.ndarray, intr: Intrinsics, distortion) -> np.ndarray:
     """Undistort a depth image with nearest-neighbour sampling (never mixes depths across an
     edge); pixels that fall outside the sensor get 0 (invalid)."""
@@ -315,7 +326,8 @@ def process_capture(raw: RawCapture, edge_threshold: float | None = 0.03,
                     normal_edge_threshold: float = 0.05, refiner: DepthRefiner | None = None,
                     max_footprint: int = 4, footprint_scale: float = 1.2,
                     normal_grid: str = "depth", normal_window: int = 5) -> RGBDFrame:
-    """Undistort both images, register depth into the colour frame, drop depth edges, refine
+    """Undistort both images, register depth into the colour frame (none where the undistorted
+    colour image has no colour: `color_coverage`), drop depth edges, refine
     the depth (optional), normals: on the depth grid where the depth was measured, from the
     depth averaged over `normal_window` pixels a side (`normal_grid="depth"`, the default, see
     `depth_grid_normals`), or from the final depth on the colour grid ("color", the paper's
@@ -328,6 +340,9 @@ def process_capture(raw: RawCapture, edge_threshold: float | None = 0.03,
     registered, source = register_depth(depth, cam.depth, cam.color, cam.T_color_depth,
                                         max_footprint=max_footprint,
                                         footprint_scale=footprint_scale, return_source=True)
+    # no depth where the undistorted colour image has no colour (its black border)
+    registered = np.where(color_coverage(cam.color, cam.color_distortion), registered, 0.0
+                          ).astype(np.float32)
     if edge_threshold is not None and edge_threshold > 0:
         registered = filter_depth_edges(registered, edge_threshold)
     if not registered.any():
