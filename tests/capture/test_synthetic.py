@@ -130,10 +130,13 @@ def test_ground_truth_matches_the_rendered_door(synthetic):
     np.testing.assert_allclose(np.linalg.norm(flow, axis=1), 2 * dist * np.sin(0.01), rtol=1e-6)
 
 
+
 def test_the_undistortion_border_takes_no_depth(synthetic):
     """Keeping the camera matrix leaves a black border in the undistorted colour image; no
-    depth (so no point of scene.ply, no mask, no normal) is kept there."""
-    from vitacman.capture import process_capture, read_capture
+    depth (so no point of scene.ply, no mask, no normal) is kept there. The capture's camera
+    (its lens distortion) looking at a wall 1.5 m away that fills the depth camera's view."""
+    from vitacman.capture import process_capture
+    from vitacman.capture.images import RawCapture
     from vitacman.capture.registration import (
         color_coverage,
         register_depth,
@@ -141,17 +144,17 @@ def test_the_undistortion_border_takes_no_depth(synthetic):
         undistort_depth,
     )
 
-    capture, paths = synthetic
-    raw = read_capture(paths["color"], paths["depth"], paths["camera"])
-    cam = raw.camera
+    capture, _ = synthetic
+    cam = capture.camera
+    rgb = np.full((cam.color.height, cam.color.width, 3), 200, np.uint8)
+    wall = np.full((cam.depth.height, cam.depth.width), 1.5, np.float32)
+    raw = RawCapture(rgb, wall, cam, {"depth": "wall.png", "camera": "camera.ini"})
     covered = color_coverage(cam.color, cam.color_distortion)
-    rgb = undistort_color(raw.rgb, cam.color, cam.color_distortion)
-    border = rgb[~covered].max(-1)  # black, but for the bilinear seam along its inner edge
-    assert (~covered).sum() > 500 and (border == 0).mean() > 0.7
-    assert border.mean() < 0.25 * rgb[covered].max(-1).mean()
-    landed = register_depth(undistort_depth(raw.depth, cam.depth, cam.depth_distortion),
+    border = undistort_color(rgb, cam.color, cam.color_distortion)[~covered].max(-1)
+    assert (~covered).sum() > 500 and (border == 0).mean() > 0.7  # a seam blends at its edge
+    landed = register_depth(undistort_depth(wall, cam.depth, cam.depth_distortion),
                             cam.depth, cam.color, cam.T_color_depth)
-    assert (landed[~covered] > 0).sum() > 100  # the depth camera sees past the border
+    assert (landed[~covered] > 0).sum() > 1000  # the depth camera sees past the border
     frame = process_capture(raw)
     assert (frame.depth[~covered] == 0).all() and not frame.normals_valid[~covered].any()
-    assert (frame.depth[covered] > 0).sum() > 0.9 * (landed[covered] > 0).sum()
+    assert (frame.depth[covered] > 0).sum() > 0.95 * (landed[covered] > 0).sum()
