@@ -164,7 +164,7 @@ def test_cli_writes_every_output(capture, tmp_path):
     assert done.returncode == 0, done.stderr
     (run_dir,) = (tmp_path / "infer" / "runs").iterdir()
     expected = {"color.png", "depth.png", "depth_refined.png", "normals.png", "overlay.png",
-                "scene.ply", "pairs.json", "grasp_info.json", "direction.json",
+                "scene.ply", "scene.html", "pairs.json", "grasp_info.json", "direction.json",
                 "masks/pair_00_movable.png", "masks/pair_00_holdable.png"}
     written = {str(p.relative_to(run_dir)) for p in run_dir.rglob("*") if p.is_file()}
     assert expected <= written, expected - written
@@ -191,6 +191,11 @@ def test_cli_writes_every_output(capture, tmp_path):
     assert faces == 36 + 16  # one gripper (3 boxes of 12 triangles) and one arrow
     assert vertices > 1000
     assert "part 0: grasp width" in done.stdout
+    page = (run_dir / "scene.html").read_text()
+    assert "<script src=" not in page and "plotly" in page.lower()  # inlined: opens offline
+    for trace in ("scene", "pair 0 movable", "pair 0 holdable", "pair 0 gripper",
+                  "pair 0 direction"):
+        assert f'"name":"{trace}"' in page, trace
 
 
 def _copy(paths, tmp_path):

@@ -81,6 +81,28 @@ def gripper_mesh(gripper: GripperModel, width: float,
     return verts, faces, colors
 
 
+def arrow_mesh(start: np.ndarray, direction: np.ndarray, length: float,
+               radius: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A square-shaft arrow from `start` along the unit `direction`: vertices (13, 3), faces
+    (16, 3), in the frame of its inputs; shaft 75% of the length, a pyramid head."""
+    d = np.asarray(direction, np.float64)
+    radius = 0.03 * length if radius is None else radius
+    helper = np.eye(3)[int(np.argmin(np.abs(d)))]
+    a = np.cross(d, helper)
+    a /= np.linalg.norm(a)
+    b = np.cross(d, a)
+    square = np.array([a + b, b - a, -a - b, a - b])
+    shaft = 0.75 * length
+    verts = np.concatenate([square * radius, square * radius + shaft * d,
+                            square * 2.5 * radius + shaft * d, [length * d]]) + start
+    faces = [[0, 2, 1], [0, 3, 2]]  # the shaft's back cap
+    for i in range(4):
+        j = (i + 1) % 4
+        faces += [[i, j, 4 + j], [i, 4 + j, 4 + i], [8 + i, 8 + j, 12]]
+    faces += [[8, 9, 10], [8, 10, 11]]  # the head's base
+    return verts, np.array(faces)
+
+
 def write_ply(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray | None = None,
               colors: np.ndarray | None = None) -> Path:
     """Write an ASCII PLY (vertices, optional triangle faces and uint8 vertex colours)

@@ -13,8 +13,9 @@ import numpy as np
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.geometry import project_points, unproject_depth
 from vitacman.perception.detections import LABEL_NAMES
-from vitacman.perception.gripper import GripperModel, gripper_mesh, write_ply
+from vitacman.perception.gripper import GripperModel, arrow_mesh, gripper_mesh, write_ply
 from vitacman.perception.pipeline import FRAME, InferenceResult, PipelineSettings
+from vitacman.perception.viewer import write_scene_html
 
 _PALETTE = np.array([[230, 25, 75], [60, 180, 75], [0, 130, 200], [245, 130, 48],
                      [145, 30, 180], [70, 240, 240], [240, 50, 230], [210, 245, 60]], np.uint8)
@@ -40,28 +41,6 @@ def normal_map_image(normals: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """(H, W, 3) uint8: camera-frame normals mapped (n + 1) / 2 to RGB, black where invalid."""
     image = np.clip((np.asarray(normals) + 1.0) * 127.5 + 0.5, 0, 255).astype(np.uint8)
     return np.where(valid[..., None], image, 0).astype(np.uint8)
-
-
-def arrow_mesh(start: np.ndarray, direction: np.ndarray, length: float,
-               radius: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """A square-shaft arrow from `start` along the unit `direction`: vertices (13, 3), faces
-    (16, 3), in the frame of its inputs; shaft 75% of the length, a pyramid head."""
-    d = np.asarray(direction, np.float64)
-    radius = 0.03 * length if radius is None else radius
-    helper = np.eye(3)[int(np.argmin(np.abs(d)))]
-    a = np.cross(d, helper)
-    a /= np.linalg.norm(a)
-    b = np.cross(d, a)
-    square = np.array([a + b, b - a, -a - b, a - b])
-    shaft = 0.75 * length
-    verts = np.concatenate([square * radius, square * radius + shaft * d,
-                            square * 2.5 * radius + shaft * d, [length * d]]) + start
-    faces = [[0, 2, 1], [0, 3, 2]]  # the shaft's back cap
-    for i in range(4):
-        j = (i + 1) % 4
-        faces += [[i, j, 4 + j], [i, 4 + j, 4 + i], [8 + i, 8 + j, 12]]
-    faces += [[8, 9, 10], [8, 10, 11]]  # the head's base
-    return verts, np.array(faces)
 
 
 def overlay_image(result: InferenceResult, arrow_length: float) -> np.ndarray:
@@ -136,7 +115,8 @@ def write_outputs(result: InferenceResult, out_dir: str | Path, gripper: Gripper
     """Write every output into out_dir; returns {name: path}. Files (all in the colour camera
     frame): color.png, depth.png (registered sensor depth, 16-bit mm), depth_refined.png,
     normals.png, masks/pair_XX_{movable,holdable}.png, pairs.json (boxes, scores, mask files,
-    overlaps, unpaired handles), grasp_info.json, direction.json, scene.ply, overlay.png.
+    overlaps, unpaired handles), grasp_info.json, direction.json, scene.ply, scene.html (an
+    interactive 3-D view that opens offline), overlay.png.
     Mask files of an earlier run into the same folder are removed first, so that the masks on
     disk are those pairs.json lists."""
     settings = settings or PipelineSettings()
@@ -189,5 +169,7 @@ def write_outputs(result: InferenceResult, out_dir: str | Path, gripper: Gripper
         "frame": FRAME, "estimator": result.estimator, "source": result.direction_source,
         "pairs": directions})
     paths["scene"] = _scene_ply(out / "scene.ply", result, gripper, settings)
+    paths["scene_html"] = write_scene_html(out / "scene.html", result, gripper,
+                                           settings.arrow_length)
     paths["overlay"] = _png(out / "overlay.png", overlay_image(result, settings.arrow_length))
     return paths
