@@ -18,8 +18,16 @@ _MAIN = {"config_path": str(CONF_DIR), "version_base": "1.3"}
 
 
 def _fail(entry_point: str, err: Exception) -> None:
-    """Exit with status 1 and the error's message (bad input is not a crash: no traceback)."""
-    print(f"{entry_point}: {err}", file=sys.stderr)
+    """Exit with status 1 and the error's message (bad input is not a crash: no traceback), on
+    stderr and in the run's log file (Hydra's `<run dir>/<job>.log`)."""
+    import logging
+
+    message = f"{entry_point}: {err}"
+    record = logging.LogRecord(entry_point, logging.ERROR, __file__, 0, message, None, None)
+    for handler in logging.getLogger().handlers:
+        if isinstance(handler, logging.FileHandler):
+            handler.handle(record)
+    print(message, file=sys.stderr)
     sys.exit(1)
 
 

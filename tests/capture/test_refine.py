@@ -89,17 +89,18 @@ def test_refiner_interface_none_and_stand_in_model():
         make_refiner("magic")
 
 
-def test_depth_anything_needs_transformers_or_a_checkpoint(tmp_path):
-    refiner = make_refiner("depth_anything_v2", checkpoint=tmp_path / "da2")
-    assert isinstance(refiner, DepthAnythingV2Refiner)  # constructing imports nothing
-    rgb = np.zeros((8, 8, 3), np.uint8)
-    try:
-        import transformers  # noqa: F401
-    except ImportError:
-        with pytest.raises(ImportError, match=r"pip install transformers.*checkpoint"):
-            refiner(rgb, np.ones((8, 8), np.float32))
+def test_depth_anything_needs_transformers_and_a_checkpoint_before_any_work(tmp_path):
+    """Both are checked when the refiner is made, before a capture is processed."""
+    import importlib.util
+
+    with pytest.raises(FileNotFoundError, match=r"da2: Depth Anything V2 checkpoint folder"):
+        make_refiner("depth_anything_v2", checkpoint=tmp_path / "da2")
+    (tmp_path / "da2").mkdir()
+    if importlib.util.find_spec("transformers") is None:
+        with pytest.raises(ValueError, match=r"pip install transformers.*checkpoint"):
+            make_refiner("depth_anything_v2", checkpoint=tmp_path / "da2")
     else:
-        with pytest.raises(FileNotFoundError, match="da2"):
-            refiner(rgb, np.ones((8, 8), np.float32))
+        refiner = make_refiner("depth_anything_v2", checkpoint=tmp_path / "da2")
+        assert isinstance(refiner, DepthAnythingV2Refiner)
     with pytest.raises(ValueError, match="checkpoint"):
         make_refiner("depth_anything_v2")

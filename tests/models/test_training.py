@@ -118,7 +118,9 @@ def test_init_from_is_checked(trained, synthetic_dataset, tmp_path):
         run_training(compose("train", train_overrides(synthetic_dataset, tmp_path, epochs=1,
                                                       model="flowbot3d")
                              + [f"init_from={result.best}"]))
-    with pytest.raises(ValueError, match="does not fit this run's model.net"):
+    with pytest.raises(ValueError, match=r"init_from .*: does not fit model 'flownet' .*first: "
+                                         r"sa1.mlps.0.0.weight is \(\d+, 7, 1, 1\) in the file, "
+                                         r"\(\d+, 4, 1, 1\) in the model"):
         run_training(compose("train", base + [f"init_from={result.best}",
                                               "model.net.in_features=[mask]"]))
     with pytest.raises(FileNotFoundError, match="init_from"):

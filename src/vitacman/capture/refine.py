@@ -162,24 +162,28 @@ class DepthAnythingV2Refiner(RelativeDepthRefiner):
     from a local checkpoint folder (no download). Imports transformers on first use."""
 
     def __init__(self, checkpoint: str | Path, device: str = "cpu", **fit) -> None:
+        """Checks the checkpoint folder and the `transformers` library at once, before any
+        capture is processed."""
+        import importlib.util
+
         super().__init__(self._predict, **fit)
         self.checkpoint = Path(checkpoint)
         self.device = device
         self._model = None
         self._processor = None
-
-    def _load(self) -> None:
-        try:
-            import transformers
-        except ImportError:
-            raise ImportError(
-                "the Depth Anything V2 refiner needs the `transformers` library: "
-                "`pip install transformers`, and give a local checkpoint folder (e.g. "
-                "depth-anything/Depth-Anything-V2-Small-hf downloaded beforehand) as "
-                "`checkpoint`; or use depth_refiner=none") from None
         if not self.checkpoint.is_dir():
             raise FileNotFoundError(f"{self.checkpoint}: Depth Anything V2 checkpoint folder not "
                                     "found (a local transformers checkpoint is required)")
+        if importlib.util.find_spec("transformers") is None:
+            raise ValueError(
+                "the Depth Anything V2 refiner needs the `transformers` library: "
+                "`pip install transformers`, and give a local checkpoint folder (e.g. "
+                "depth-anything/Depth-Anything-V2-Small-hf downloaded beforehand) as "
+                "`checkpoint`; or use depth_refiner=none")
+
+    def _load(self) -> None:
+        import transformers
+
         self._processor = transformers.AutoImageProcessor.from_pretrained(
             str(self.checkpoint), local_files_only=True)
         self._model = transformers.AutoModelForDepthEstimation.from_pretrained(

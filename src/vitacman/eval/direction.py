@@ -377,7 +377,7 @@ def run_eval(cfg, out_dir: Path) -> str:
 
     from vitacman.eval.methods import build_methods
 
-    protocol = Protocol(**OmegaConf.to_container(cfg.eval.protocol, resolve=True))
+    protocol = Protocol.from_config(OmegaConf.to_container(cfg.eval.protocol, resolve=True))
     methods, skipped = build_methods(OmegaConf.to_container(cfg.eval.methods, resolve=True))
     dataset = open_split(Path(cfg.eval.dataset), cfg.eval.split)
     names = [m.name for m in methods]

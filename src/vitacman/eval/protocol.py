@@ -23,7 +23,7 @@ Camera frame: the camera sits at the origin.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -49,8 +49,19 @@ class Protocol:
     max_view_angle_deg: float = 75.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "fronts", tuple(self.fronts))
-        object.__setattr__(self, "levers", tuple(self.levers))
+        for name in ("fronts", "levers"):
+            value = getattr(self, name)
+            if isinstance(value, str) or not all(isinstance(v, str) for v in value):
+                raise ValueError(f"eval.protocol.{name} must be a list of class names, got "
+                                 f"{value!r}")
+            object.__setattr__(self, name, tuple(value))
+        for name, number in (("min_points", False), ("min_handle_pixels", False),
+                             ("pairing_min_ratio", True), ("max_view_angle_deg", True)):
+            value = getattr(self, name)
+            kinds = (int, float) if number else (int,)
+            if isinstance(value, bool) or not isinstance(value, kinds):
+                raise ValueError(f"eval.protocol.{name} must be "
+                                 f"{'a number' if number else 'an integer'}, got {value!r}")
         if self.min_points < 1 or self.min_handle_pixels < 1:
             raise ValueError("eval.protocol: min_points and min_handle_pixels must be >= 1")
         if not 0.0 < self.pairing_min_ratio <= 1.0:
@@ -59,6 +70,15 @@ class Protocol:
         if not 0.0 < self.max_view_angle_deg <= 180.0:
             raise ValueError(f"eval.protocol.max_view_angle_deg must be in (0, 180], got "
                              f"{self.max_view_angle_deg}")
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> Protocol:
+        """From `eval.protocol` (plain dict); ValueError naming an unknown key."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(cfg) - known)
+        if unknown:
+            raise ValueError(f"eval.protocol: unknown key(s) {unknown}; known: {sorted(known)}")
+        return cls(**cfg)
 
     def reason(self, semantic: str, n_points: int, handle_visible: bool,
                view_angle_deg: float) -> str:

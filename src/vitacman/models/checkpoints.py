@@ -9,9 +9,26 @@ from pathlib import Path
 import torch
 
 
+def load_checkpoint_file(path: str | Path) -> dict:
+    """`torch.load(path, weights_only=True)` on the CPU; ValueError naming the file when it is
+    not a checkpoint (a text file, a truncated download, a pickle of arbitrary objects)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {path} does not exist")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - torch raises many kinds for a non-checkpoint
+        first = str(err).strip().splitlines()[0][:120] if str(err).strip() else ""
+        raise ValueError(f"{path}: not a readable torch checkpoint ({type(err).__name__}"
+                         f"{': ' + first if first else ''})") from None
+    if not isinstance(ckpt, dict):
+        raise ValueError(f"{path}: holds a {type(ckpt).__name__}, not a checkpoint dict")
+    return ckpt
+
+
 def checkpoint_model_name(path: str | Path) -> str | None:
     """The model name recorded in a Lightning checkpoint or an exported weights file."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    ckpt = load_checkpoint_file(path)
     if "hyper_parameters" in ckpt:
         return ckpt["hyper_parameters"]["model"].get("name")
     return ckpt.get("name")
@@ -25,7 +42,7 @@ def read_net_state(path: str | Path) -> tuple[dict | None, dict]:
     """(the recorded model config or None, the network's state dict) of a Lightning checkpoint,
     an exported weights file or a released checkpoint (a dict with key `model`; wrapper
     prefixes such as DDP's `module.` are removed)."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    ckpt = load_checkpoint_file(path)
     if "state_dict" in ckpt and "hyper_parameters" in ckpt:
         return ckpt["hyper_parameters"]["model"], {
             k[4:]: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
@@ -38,9 +55,11 @@ def read_net_state(path: str | Path) -> tuple[dict | None, dict]:
     raise ValueError(f"{path}: neither a Lightning checkpoint nor a dict with key 'model'")
 
 
-def check_state(net: torch.nn.Module, state: dict, path: str | Path, model: str) -> None:
-    """ValueError naming the file, the model and the first tensor that is missing, unexpected
-    or of another shape, when `state` does not fit `net` exactly."""
+def check_state(net: torch.nn.Module, state: dict, path: str | Path, model: str,
+                held: str | None = None) -> None:
+    """ValueError naming the file, the model expected (`model`, the one `net` is), the model the
+    file holds (`held`, when it records one) and the first tensor that is missing, unexpected or
+    of another shape, when `state` does not fit `net` exactly."""
     want = net.state_dict()
     missing = [k for k in want if k not in state]
     extra = [k for k in state if k not in want]
@@ -52,5 +71,7 @@ def check_state(net: torch.nn.Module, state: dict, path: str | Path, model: str)
         first = f"{k} is {tuple(state[k].shape)} in the file, {tuple(want[k].shape)} in the model"
     else:
         first = f"missing {missing[0]}" if missing else f"unexpected {extra[0]}"
-    raise ValueError(f"{path}: does not fit model {model!r} ({len(missing)} tensors missing, "
-                     f"{len(extra)} unexpected, {len(shapes)} of another shape; first: {first})")
+    holds = f", it holds {held!r}" if held and held != model else ""
+    raise ValueError(f"{path}: does not fit model {model!r}{holds} ({len(missing)} tensors "
+                     f"missing, {len(extra)} unexpected, {len(shapes)} of another shape; "
+                     f"first: {first})")

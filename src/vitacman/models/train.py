@@ -16,7 +16,7 @@ import lightning.pytorch as pl
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from vitacman.models.checkpoints import checkpoint_model_name, read_net_state
+from vitacman.models.checkpoints import check_state, checkpoint_model_name, read_net_state
 from vitacman.models.lightning import FlowModule, export_weights
 
 
@@ -70,11 +70,10 @@ def log_lightning_once() -> None:
 def start_from_weights(module: pl.LightningModule, path: str | Path) -> None:
     """Load the network weights of checkpoint `path` into `module.net` (a fine-tune, or more
     epochs under a fresh schedule); ValueError when a parameter is missing or of another shape."""
-    _, state = read_net_state(path)
-    try:
-        module.net.load_state_dict(state)
-    except RuntimeError as err:
-        raise ValueError(f"init_from {path} does not fit this run's model.net: {err}") from None
+    config, state = read_net_state(path)
+    check_state(module.net, state, f"init_from {path}", module.model_name,
+                (config or {}).get("name"))
+    module.net.load_state_dict(state)
 
 
 def run_training(cfg: DictConfig) -> TrainResult:

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import torch
 
-from vitacman.models.checkpoints import read_net_state
+from vitacman.models.checkpoints import check_state, read_net_state
 from vitacman.models.detector.box_ops import batched_nms, cxcywh_to_xyxy
 from vitacman.models.detector.net import DetectorNet, build_detector
 from vitacman.perception.detections import Detections
@@ -114,5 +114,6 @@ def load_detector(path: str | Path, device: str | torch.device = "cpu",
     net_cfg = dict(config["net"])
     net_cfg["backbone"] = {**net_cfg["backbone"], "pretrained": None}  # weights come from `state`
     net = build_detector(net_cfg)
+    check_state(net, state, path, config.get("name") or "detector")
     net.load_state_dict(state)
     return Detector(net, {**(net_cfg.get("postprocess") or {}), **(postprocess or {})}, device)
