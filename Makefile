@@ -14,7 +14,7 @@ WITH_VULKAN := if [ -f third_party/mesa/env.sh ]; then . third_party/mesa/env.sh
 TORCH_SPEC ?= torch==2.13.0
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-fast demo bench lint clean
+.PHONY: setup test test-fast test-random test-1thread demo bench lint clean
 
 setup: $(STAMP) $(VULKAN_STAMP)
 
@@ -40,6 +40,16 @@ test: setup
 
 test-fast: setup
 	@$(WITH_VULKAN) $(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
+
+# The suite in a shuffled order (pytest-randomly, which addopts turns off and `-p randomly`
+# turns back on); it prints its seed, PYTEST_ARGS=--randomly-seed=<n> replays that order.
+# Finds tests that depend on the order or on global RNG state left by others.
+test-random: setup
+	@$(WITH_VULKAN) $(BIN)/python -m pytest -p randomly $(PYTEST_ARGS)
+
+# The suite with one torch/BLAS thread: finds tests that depend on the thread count.
+test-1thread: setup
+	@$(WITH_VULKAN) OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest $(PYTEST_ARGS)
 
 demo: setup
 	@$(WITH_VULKAN) $(BIN)/vitacman-demo

@@ -6,6 +6,7 @@ views_per_object: 2
 n_shards: 2
 max_objects_per_split_category: 1
 splits: [train, val, test]
+allow_failed_objects: false # true: a build whose objects fail keeps the rest (the manifest lists them)
 # joints from closed to at most partial_max of their range open: the task opens them, and
 # the opening direction (towards the farther limit) is then always away from closed
 joint_mode: partial         # partial | uniform (whole range) | closed

@@ -111,7 +111,7 @@ def test_a_finished_shard_of_other_settings_is_refused_not_reused(asset_index, t
             run_build(changed, render, seed=seed, shard=None, progress=False)
 
 
-def test_broken_object_is_skipped_and_reported(asset_index, tmp_path):
+def test_broken_object_fails_the_build_unless_allowed(asset_index, tmp_path):
     index = json.loads(asset_index.read_text())
     broken_root = tmp_path / "assets"
     shutil.copytree(asset_index.parent, broken_root)
@@ -119,7 +119,12 @@ def test_broken_object_is_skipped_and_reported(asset_index, tmp_path):
     urdf = broken_root / Path(index["objects"][0]["model"]["urdf_path"])
     urdf.write_text("<robot name='broken'><link name='base'/>")  # truncated, malformed XML
     dataset, render = tiny(broken_root / asset_index.name, tmp_path / "out")
-    manifest = run_build(dataset, render, seed=0, shard=None, progress=False)
+    with pytest.raises(ValueError, match=rf"1 object\(s\) failed to render: {victim}: .*"
+                                         r"allow_failed_objects=true"):
+        run_build(dataset, render, seed=0, shard=None, progress=False)
+    assert read_manifest(tmp_path / "out" / "manifest.json")["failures"][0]["object_id"] == victim
+    manifest = run_build({**dataset, "allow_failed_objects": True}, render, seed=0, shard=None,
+                         progress=False)
     assert [f["object_id"] for f in manifest["failures"]] == [victim]
     assert manifest["counts"]["total"] == 2  # the other object's views are all there
     assert all(s["object_id"] != victim for s in manifest["samples"])

@@ -240,7 +240,7 @@ def settings_from_config(dataset: dict, render: dict) -> BuildSettings:
     render = dict(render)
     render["fovy"] = float(np.deg2rad(render.pop("fovy_deg")))
     known = set(BuildSettings.__dataclass_fields__) - {"render"}
-    unknown = set(dataset) - known - {"name", "assets_index", "root"}
+    unknown = set(dataset) - known - {"name", "assets_index", "root", "allow_failed_objects"}
     if unknown:
         raise ValueError(f"dataset config: unknown keys {sorted(unknown)}")
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in dataset.items() if k in known}
@@ -251,7 +251,9 @@ def run_build(dataset: dict, render: dict, seed: int, shard: int | None,
               progress: bool = True, config: dict | None = None) -> dict | None:
     """`vitacman-build`: one shard (shard=i) or all of them, then the merge when complete.
 
-    Returns the manifest, or None when other shards are still missing (a multirun job).
+    Returns the manifest, or None when other shards are still missing (a multirun job). When
+    objects failed, the manifest (which lists them) is written and a ValueError names them,
+    unless `dataset.allow_failed_objects`.
     """
     settings = settings_from_config(dataset, render)
     root = Path(dataset["root"])
@@ -264,4 +266,12 @@ def run_build(dataset: dict, render: dict, seed: int, shard: int | None,
         build_shard(entries, s, root, settings, seed, progress)
     if not all(shard_paths(root, s)[1].exists() for s in range(settings.n_shards)):
         return None
-    return merge(root, settings.n_shards, config=config, seed=seed)
+    manifest = merge(root, settings.n_shards, config=config, seed=seed)
+    failures = manifest["failures"]
+    if failures and not dataset.get("allow_failed_objects", False):
+        listed = "; ".join(f"{f['object_id']}: {f['error']}" for f in failures[:5])
+        more = f" (and {len(failures) - 5} more)" if len(failures) > 5 else ""
+        raise ValueError(f"{len(failures)} object(s) failed to render: {listed}{more}; "
+                         f"{root / 'manifest.json'} lists them; fix them, or keep the build "
+                         "without them with dataset.allow_failed_objects=true")
+    return manifest

@@ -58,7 +58,7 @@ def scene_figure(result, gripper: GripperModel, arrow_length: float = 0.1):
                 x=flat_points[idx, 0], y=flat_points[idx, 1], z=flat_points[idx, 2],
                 mode="markers", name=f"pair {i} {what}", legendgroup=group,
                 marker={"size": size, "color": colour,
-                        "opacity": 0.35 if what == "movable" else 0.9}, hoverinfo="name"))
+                        "opacity": 0.6 if what == "movable" else 0.9}, hoverinfo="name"))
         if part.grasp is not None:
             verts, faces, _ = gripper_mesh(gripper, part.grasp.width, part.grasp.T_cam_gripper)
             traces.append(_mesh(verts, faces, "#808080", f"pair {i} gripper", group))
