@@ -30,4 +30,5 @@ assets:
   output_dir: ${paths.data_dir}/assets/${assets.source}/seed_${seed}
   # read when source=partnet_mobility: one folder per object, as PartNet-Mobility ships them
   partnet_dir: ${oc.env:VITACMAN_PARTNET_DIR,${paths.data_dir}/partnet_mobility}
+  strict: false                  # true: a folder that cannot be read stops the index (else skipped, listed)
   progress: true                 # tqdm bar

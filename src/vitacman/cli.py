@@ -51,7 +51,9 @@ def assets(cfg: DictConfig) -> None:
     for category, counts in sorted(result.counts.items()):
         print(f"  {category}: " + ", ".join(f"{s} {n}" for s, n in sorted(counts.items())))
     if result.skipped:
-        print(f"  skipped {len(result.skipped)} folders, e.g. {result.skipped[0]}")
+        print(f"  skipped {len(result.skipped)} folders:")
+        for reason in result.skipped:
+            print(f"    {reason}")
     print(f"index: {result.index_json} and {result.index_csv}")
 
 

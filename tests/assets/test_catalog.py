@@ -112,6 +112,15 @@ def test_index_of_partnet_mobility_folders(fixture_folder, tmp_path):
     assert len(result.skipped) == 1 and result.skipped[0].startswith(
         "99999: unknown model_cat 'Chair'"
     )
+    broken = copy_text_files(fixture_folder, root / "88888")
+    (broken / "mobility_annotation_gapartnet.urdf").write_text("<robot><link")  # cut short
+    result = run_catalog(tmp_path / "out2", "assets.source=partnet_mobility",
+                         f"assets.partnet_dir={root}", "split=random")
+    assert [e.model.object_id for e in read_index(result.index_json)] == [FIXTURE_ID]
+    assert any(s.startswith("88888: unreadable:") and "urdf" in s for s in result.skipped)
+    with pytest.raises(AssetError, match="mobility_annotation_gapartnet.urdf"):
+        run_catalog(tmp_path / "out3", "assets.source=partnet_mobility",
+                    f"assets.partnet_dir={root}", "split=random", "assets.strict=true")
 
 
 def test_bad_catalog_settings(tmp_path):

@@ -95,9 +95,10 @@ def generate_procedural(
 
 
 def index_partnet(
-    root: Path, categories, progress: bool = True
+    root: Path, categories, progress: bool = True, strict: bool = False
 ) -> tuple[list[ObjectModel], list[str]]:
-    """Load every object folder under `root`; those outside `categories` are skipped (listed)."""
+    """Load every object folder under `root`; those outside `categories`, and (unless `strict`)
+    those that cannot be read, are skipped and listed with the reason."""
     if not root.is_dir():
         raise AssetError(root, "PartNet-Mobility folder not found (set assets.partnet_dir)")
     folders = sorted(p for p in root.iterdir() if (p / MOBILITY_URDF).is_file())
@@ -109,6 +110,11 @@ def index_partnet(
             model = load_object(folder)
         except UnknownCategoryError as err:
             skipped.append(f"{folder.name}: {err.problem}")
+            continue
+        except AssetError as err:  # a broken folder: one object lost, not the index
+            if strict:
+                raise
+            skipped.append(f"{folder.name}: unreadable: {err}")
             continue
         if model.category in categories:
             models.append(model)
@@ -133,7 +139,8 @@ def build_catalog(assets: Mapping, split: Mapping, seed: int) -> CatalogResult:
             output_dir, categories, int(assets["per_category"]), seed, assets["generator"], progress
         )
     elif assets["source"] == "partnet_mobility":
-        models, skipped = index_partnet(Path(assets["partnet_dir"]), categories, progress)
+        models, skipped = index_partnet(Path(assets["partnet_dir"]), categories, progress,
+                                        bool(assets.get("strict", False)))
     else:
         raise ValueError(
             f"assets.source must be procedural or partnet_mobility, got {assets['source']!r}"
