@@ -14,6 +14,7 @@ from _common import build_config, make_index
 from vitacman.data.builder import run_build
 from vitacman.direction import NormalOnlyEstimator, OracleEstimator, VitacmanEstimator
 from vitacman.eval import direction as ev
+from vitacman.eval.methods import Method, ground_truth_flow, no_flow
 
 
 def main() -> None:
@@ -25,10 +26,9 @@ def main() -> None:
                                        "render.height=240")
         run_build(dataset, render, seed=0, shard=None, progress=False)
         split = ev.open_split(tmp / "ds" / "manifest.json", "test")
-        methods = [ev.Method("oracle", OracleEstimator(), ev.ground_truth_flow),
-                   ev.Method("oracle_1024", VitacmanEstimator(max_samples=1024),
-                             ev.ground_truth_flow),
-                   ev.Method("normal_only", NormalOnlyEstimator(), ev.no_flow)]
+        methods = [Method("oracle", OracleEstimator(), ground_truth_flow),
+                   Method("oracle_1024", VitacmanEstimator(max_samples=1024), ground_truth_flow),
+                   Method("normal_only", NormalOnlyEstimator(), no_flow)]
         records, seconds = ev.run_methods(split, methods, progress=False)
         n = 2 * len(records)  # both grasp points
         print(f"direction runner, {len(records)} parts x 2 grasp points, views of <= 8192 points")

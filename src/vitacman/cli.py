@@ -128,7 +128,7 @@ def infer(cfg: DictConfig) -> None:
     """Run the vision pipeline on a real RGB-D capture."""
     from hydra.core.hydra_config import HydraConfig
 
-    from vitacman.perception.pipeline import format_summary, run_from_config
+    from vitacman.perception.infer import format_summary, run_from_config
 
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:

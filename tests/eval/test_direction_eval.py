@@ -10,7 +10,7 @@ from scipy import stats
 
 from vitacman.direction import DirectionEstimate, NormalOnlyEstimator, OracleEstimator
 from vitacman.eval import direction as ev
-from vitacman.eval.methods import build_methods
+from vitacman.eval.methods import Method, build_methods, ground_truth_flow, no_flow
 from vitacman.eval.protocol import MAIN, Protocol
 from vitacman.eval.stats import paired_test, stars, summarize
 from vitacman.geometry import axis_angle_to_matrix
@@ -79,10 +79,10 @@ class AlwaysFails:
 
 
 def test_oracle_known_rotation_and_failures(test_split, tmp_path):
-    methods = [ev.Method("oracle", OracleEstimator(), ev.ground_truth_flow),
-               ev.Method("rotated", Rotated(OracleEstimator(), 25.0), ev.ground_truth_flow),
-               ev.Method("normal_only", NormalOnlyEstimator(), ev.no_flow),
-               ev.Method("fails", AlwaysFails(), ev.no_flow)]
+    methods = [Method("oracle", OracleEstimator(), ground_truth_flow),
+               Method("rotated", Rotated(OracleEstimator(), 25.0), ground_truth_flow),
+               Method("normal_only", NormalOnlyEstimator(), no_flow),
+               Method("fails", AlwaysFails(), no_flow)]
     records, seconds = ev.run_methods(test_split, methods, LOW_RES, progress=False)
     assert records and set(seconds) == {m.name for m in methods}
     names = [m.name for m in methods]

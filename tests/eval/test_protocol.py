@@ -5,6 +5,7 @@ import pytest
 
 from vitacman.direction import NormalOnlyEstimator, OracleEstimator
 from vitacman.eval import direction as ev
+from vitacman.eval.methods import Method, ground_truth_flow, no_flow
 from vitacman.eval.protocol import MAIN, REASONS, Protocol, paired_handle_pixels, view_angle_deg
 
 H, W, N_PART = 40, 80, 120
@@ -68,8 +69,8 @@ def hand_built_view(rng):
             "open_sign": sign, "part_semantic": np.array(semantic, "S32")}
 
 
-METHODS = [ev.Method("normal_only", NormalOnlyEstimator(), ev.no_flow),
-           ev.Method("oracle", OracleEstimator(), ev.ground_truth_flow)]
+METHODS = [Method("normal_only", NormalOnlyEstimator(), no_flow),
+           Method("oracle", OracleEstimator(), ground_truth_flow)]
 
 
 def test_each_hand_built_sample_goes_into_its_table(rng, tmp_path):

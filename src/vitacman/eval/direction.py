@@ -16,8 +16,8 @@ from __future__ import annotations
 import csv
 import io
 import time
-from collections.abc import Callable, Iterator, Mapping
-from dataclasses import asdict, dataclass
+from collections.abc import Iterator, Mapping
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ from tqdm import tqdm
 from vitacman.data import ViewDataset
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.data.schema import semantic_labels
-from vitacman.direction import DirectionEstimator
+from vitacman.eval.methods import Method, build_methods
 from vitacman.eval.plots import binned_error_plot, violin_plot
 from vitacman.eval.protocol import MAIN, REASONS, Protocol, paired_handle_pixels, view_angle_deg
 from vitacman.eval.stats import paired_test, stars, summarize
@@ -41,29 +41,6 @@ FIELDS = ["points", "normals", "movable", "holdable", "flows", "movable_image",
 VIEW_ANGLE_BINS = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 180.0)
 #: the sets of the view-angle plot: the fronts, whatever their view angle or handle
 FRONT_SETS = (MAIN, "no_visible_handle", "grazing_or_back_view")
-
-# flow(view, k) -> (N, 3) flow of part k for the view's points, or None for flow-free methods
-FlowSource = Callable[[Mapping, int], np.ndarray | None]
-
-
-class MethodUnavailable(RuntimeError):
-    """A method that cannot run here (e.g. no trained checkpoint); reported, not fatal."""
-
-
-@dataclass
-class Method:
-    name: str
-    estimator: DirectionEstimator
-    flow: FlowSource
-
-
-def ground_truth_flow(view: Mapping, k: int) -> np.ndarray:
-    return view["flows"][k - 1]
-
-
-def no_flow(view: Mapping, k: int) -> None:
-    return None
-
 
 def part_items(dataset: ViewDataset) -> Iterator[tuple[Mapping, int]]:
     """(view, k) for every movable part k with at least one point in the view's cloud."""
@@ -374,8 +351,6 @@ def run_eval(cfg, out_dir: Path) -> str:
     """`vitacman-eval eval=direction`: run, analyse, write the outputs, log; the table + paths."""
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
-
-    from vitacman.eval.methods import build_methods
 
     protocol = Protocol.from_config(OmegaConf.to_container(cfg.eval.protocol, resolve=True))
     methods, skipped = build_methods(OmegaConf.to_container(cfg.eval.methods, resolve=True))

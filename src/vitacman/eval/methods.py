@@ -4,12 +4,40 @@ written by `vitacman-train`)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
+import numpy as np
 from hydra.utils import instantiate
 
-from vitacman.eval.direction import Method, MethodUnavailable, ground_truth_flow, no_flow
+from vitacman.direction import DirectionEstimator
 from vitacman.models.flow_predictor import network_flow
+
+# flow(view, k) -> (N, 3) flow of part k for the view's points, or None for flow-free methods
+FlowSource = Callable[[Mapping, int], np.ndarray | None]
+
+
+class MethodUnavailable(RuntimeError):
+    """A method that cannot run here (e.g. no trained checkpoint); reported, not fatal."""
+
+
+@dataclass
+class Method:
+    """A benchmarked method: its name, its estimator and the flow it is fed."""
+
+    name: str
+    estimator: DirectionEstimator
+    flow: FlowSource
+
+
+def ground_truth_flow(view: Mapping, k: int) -> np.ndarray:
+    """The view's ground-truth flow of part k (the oracle's)."""
+    return view["flows"][k - 1]
+
+
+def no_flow(view: Mapping, k: int) -> None:
+    """No flow (Normal-only)."""
+    return None
 
 # The paper's column order, then the estimator's own upper bound.
 ORDER = ("flowbot3d", "normal_only", "no_normal", "vitacman", "oracle")

@@ -18,6 +18,7 @@ from vitacman.perception.gripper import (
     gripper_mesh,
     write_ply,
 )
+from vitacman.perception.infer import format_summary, run_from_config
 from vitacman.perception.masks import (
     GroundTruthDetector,
     GroundTruthMasker,
@@ -34,7 +35,6 @@ from vitacman.perception.pipeline import (
     InferenceResult,
     PartResult,
     PipelineSettings,
-    run_from_config,
     run_pipeline,
 )
 
@@ -42,7 +42,8 @@ __all__ = [
     "Detections", "DirectionStage", "GraspResult", "GraspSettings", "GripperModel",
     "GroundTruthDetector", "GroundTruthMasker", "HOLDABLE", "InferenceResult", "LABEL_NAMES",
     "MOVABLE", "Pairing", "PartPair", "PartResult", "PipelineSettings", "RegionMasker",
-    "Sam2Masker", "approach_frames", "export_gripper_ply", "fill_holes", "grasp_for_part",
+    "Sam2Masker", "approach_frames", "export_gripper_ply", "fill_holes", "format_summary",
+    "grasp_for_part",
     "gripper_mesh", "ground_truth_detections", "load_gripper_config", "make_masker",
     "normal_modes", "overlap_ratios", "pair_parts", "rotation_distance", "run_from_config",
     "run_pipeline", "select_grasp", "write_outputs", "write_ply",

@@ -1,0 +1,78 @@
+"""`vitacman-infer`: the composed `infer` config -> the pipeline's result and its files.
+
+Builds every stage from the config (`vitacman.perception.pipeline`), runs the pipeline on the
+capture and writes the outputs (`vitacman.perception.outputs`); imports point one way, from
+here down to those two.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from vitacman.perception.outputs import write_outputs
+from vitacman.perception.pipeline import (
+    InferenceResult,
+    PipelineSettings,
+    make_detector,
+    make_direction_stage,
+    run_pipeline,
+)
+
+
+def run_from_config(cfg, out_dir: str | Path) -> tuple[InferenceResult, dict[str, Path]]:
+    """vitacman-infer: the composed `infer` config -> result and written files. Every stage
+    is built before the capture is processed, so a bad setting fails fast."""
+    from omegaconf import OmegaConf
+
+    from vitacman.capture import CaptureError, frame_from_config
+    from vitacman.capture.ground_truth import read_ground_truth
+    from vitacman.config import CONF_DIR
+    from vitacman.perception.grasp import load_gripper_config
+    from vitacman.perception.masks import make_masker
+
+    missing = [f"capture.{k}" for k in ("color", "depth", "camera")
+               if OmegaConf.is_missing(cfg.capture, k)]
+    if missing:
+        raise ValueError(f"missing {', '.join(missing)}: pass capture.color=<colour image> "
+                         "capture.depth=<16-bit depth PNG> capture.camera=<.ini or .json>")
+    plain = {key: OmegaConf.to_container(cfg[key], resolve=True)
+             for key in ("capture", "detector", "mask", "direction", "pipeline", "gripper")
+             if cfg.get(key) is not None}
+    capture = plain["capture"]
+    truth = read_ground_truth(capture["ground_truth"]) if capture.get("ground_truth") else None
+    gripper_cfg = plain.get("gripper") or OmegaConf.to_container(
+        OmegaConf.load(CONF_DIR / "gripper" / "default.yaml"))
+    gripper, grasp_settings, home = load_gripper_config(gripper_cfg)
+    settings = PipelineSettings(**plain.get("pipeline", {}))
+    masker, mask_stage = make_masker(plain["mask"], truth)
+    stage = make_direction_stage(plain["direction"], truth, settings.ground_truth_flow_delta)
+    detector = make_detector(plain["detector"], truth, capture["camera"])
+
+    frame = frame_from_config(capture)
+    if truth is not None and truth.movable_ids.shape != frame.depth.shape:
+        raise CaptureError(f"{capture['ground_truth']}: part-id images are "
+                           f"{truth.movable_ids.shape[1]}x{truth.movable_ids.shape[0]}, the "
+                           f"colour image {frame.depth.shape[1]}x{frame.depth.shape[0]}")
+    result = run_pipeline(frame, detector, masker, stage, gripper, home, grasp_settings,
+                          settings)
+    result.mask_stage = mask_stage
+    return result, write_outputs(result, out_dir, gripper, settings)
+
+
+def format_summary(result: InferenceResult, paths: Mapping[str, Path]) -> str:
+    """A few printable lines: per pair the grasp and direction, or why not."""
+    lines = [f"{len(result.detections)} detections, {len(result.parts)} parts "
+             f"(masks: {result.mask_stage}; direction: {result.direction_source})"]
+    for i, part in enumerate(result.parts):
+        g = (f"grasp width {1000 * part.grasp.width:.1f} mm" if part.grasp is not None
+             else f"no grasp ({part.grasp_reason})")
+        d = (f"direction {np.round(part.direction, 3).tolist()} at the {part.point_source}"
+             if part.direction is not None else f"no direction ({part.direction_reason})")
+        lines.append(f"  part {i}: {g}; {d}")
+    for i, why in result.pairing.unpaired_holdables:
+        lines.append(f"  handle {i} unpaired: {why}")
+    lines.append(f"outputs in {Path(paths['overlay']).parent}")
+    return "\n".join(lines)
