@@ -15,10 +15,12 @@ import numpy as np
 _CACHE: dict = {}
 
 
-def microwave_capture(tmp_path_factory, sim):
+def microwave_capture(tmp_path_factory, sim, spec=None):
     """(SyntheticCapture, paths) written into a session temporary folder; `sim` is the
-    `vitacman.sim` module (the `renderer` fixture)."""
-    if "microwave" not in _CACHE:
+    `vitacman.sim` module (the `renderer` fixture); `spec`: the cameras (a
+    `SyntheticCaptureSpec`, default its defaults), one cached capture per spec."""
+    key = ("microwave", None if spec is None else repr(spec))
+    if key not in _CACHE:
         from vitacman.assets.catalog import procedural_catalog
         from vitacman.assets.index import read_index
         from vitacman.capture.synthetic import render_synthetic_capture, write_synthetic_capture
@@ -30,7 +32,7 @@ def microwave_capture(tmp_path_factory, sim):
         bounds = sim.ArticulatedScene(model, sim.RenderSettings(width=16, height=16)).bounds()
         centre, diag = bounds.mean(0), np.linalg.norm(bounds[1] - bounds[0])
         T_world_color = sim.look_at(centre + diag * np.array([-1.15, -0.32, 0.32]), centre)
-        capture = render_synthetic_capture(model, qpos, T_world_color)
+        capture = render_synthetic_capture(model, qpos, T_world_color, spec)
         paths = write_synthetic_capture(capture, tmp_path_factory.mktemp("capture"))
-        _CACHE["microwave"] = capture, paths
-    return _CACHE["microwave"]
+        _CACHE[key] = capture, paths
+    return _CACHE[key]

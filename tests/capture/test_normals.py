@@ -4,33 +4,24 @@ millimetre quantisation and noise, on the colour grid (before) and the depth gri
 import numpy as np
 import pytest
 
+from capture.synthetic_scenes import microwave_capture  # tests/ is on sys.path (its conftest)
+
 
 @pytest.fixture(scope="module")
 def noisy_capture(renderer, tmp_path_factory):
     """The shared microwave scene at a Femto Bolt's colour/depth pixel ratio (colour 960x540,
     ~2x finer than the 320x288 depth), depth with 1 mm Gaussian noise, then rounded to mm."""
-    from vitacman.assets.catalog import procedural_catalog
-    from vitacman.assets.index import read_index
-    from vitacman.capture import read_capture
-    from vitacman.capture.synthetic import (
-        SyntheticCaptureSpec,
-        render_synthetic_capture,
-        write_synthetic_capture,
-    )
+    from dataclasses import replace
 
-    sim = renderer
-    result = procedural_catalog(tmp_path_factory.mktemp("assets"), ["microwave"])
-    model = read_index(result.index_json)[0].model
-    (part,) = model.movable_parts
-    qpos = np.array([part.lower + 0.15 * (part.upper - part.lower)])
-    bounds = sim.ArticulatedScene(model, sim.RenderSettings(width=16, height=16)).bounds()
-    centre, diag = bounds.mean(0), np.linalg.norm(bounds[1] - bounds[0])
-    T = sim.look_at(centre + diag * np.array([-1.15, -0.32, 0.32]), centre)
-    spec = SyntheticCaptureSpec(color_width=960, color_height=540)
-    capture = render_synthetic_capture(model, qpos, T, spec)
-    d = capture.depth.astype(np.float64)
+    from vitacman.capture import read_capture
+    from vitacman.capture.synthetic import SyntheticCaptureSpec, write_synthetic_capture
+
+    clean, _ = microwave_capture(tmp_path_factory, renderer,
+                                 SyntheticCaptureSpec(color_width=960, color_height=540))
+    d = clean.depth.astype(np.float64)
     noise = np.random.default_rng(0).normal(0.0, 0.001, d.shape)
-    capture.depth = np.where(d > 0, np.round((d + noise) * 1000) / 1000, 0).astype(np.float32)
+    capture = replace(clean, depth=np.where(d > 0, np.round((d + noise) * 1000) / 1000, 0
+                                            ).astype(np.float32))
     paths = write_synthetic_capture(capture, tmp_path_factory.mktemp("noisy"))
     return capture, read_capture(paths["color"], paths["depth"], paths["camera"])
 
