@@ -42,13 +42,18 @@ VIEW_ANGLE_BINS = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 180.0)
 #: the sets of the view-angle plot: the fronts, whatever their view angle or handle
 FRONT_SETS = (MAIN, "no_visible_handle", "grazing_or_back_view")
 
-def part_items(dataset: ViewDataset) -> Iterator[tuple[Mapping, int]]:
-    """(view, k) for every movable part k with at least one point in the view's cloud."""
+
+def part_items(dataset: ViewDataset, protocol: Protocol
+               ) -> Iterator[tuple[Mapping, int, dict[int, int]]]:
+    """(view, k, the view's paired handle pixels {part: pixels}) for every movable part k with
+    at least one point in the view's cloud."""
     for i in range(len(dataset)):
         view = dataset[i]
+        handles = paired_handle_pixels(view["movable_image"], view["holdable_image"],
+                                       protocol.min_handle_pixels, protocol.pairing_min_ratio)
         for k in range(1, len(view["joint_type"]) + 1):
             if (view["movable"] == k).any():
-                yield view, k
+                yield view, k, handles
 
 
 def grasp_point(view: Mapping, k: int, grasp: str) -> np.ndarray | None:
@@ -76,14 +81,8 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
     grasp and method, the error or the failure reason; and the seconds each method spent."""
     protocol = protocol or Protocol()
     records, seconds = [], {m.name: 0.0 for m in methods}
-    handles: dict[int, int] = {}
-    last_view = None
-    for view, k in tqdm(part_items(dataset), desc="direction eval", unit="part",
-                        disable=not progress):
-        if view is not last_view:
-            last_view = view
-            handles = paired_handle_pixels(view["movable_image"], view["holdable_image"],
-                                           protocol.min_handle_pixels, protocol.pairing_min_ratio)
+    for view, k, handles in tqdm(part_items(dataset, protocol), desc="direction eval",
+                                 unit="part", disable=not progress):
         movable = view["movable"] == k
         semantic = semantic_labels(view["part_semantic"])[k - 1]
         centroid = grasp_point(view, k, "centroid")
