@@ -42,7 +42,13 @@ CASES = {
         "notes.ckpt: not a readable torch checkpoint"),
     "a protocol number that is text": (
         "vitacman-eval", lambda f: ["eval.protocol.min_points=abc"],
-        "eval.protocol.min_points must be an integer, got 'abc'"),
+        "eval.protocol.min_points must be an integer, got 'abc' (its default is 50)"),
+    "a number given as text, caught for every entry point": (
+        "vitacman-build", lambda f: ["dataset.views_per_object=many"],
+        "dataset.views_per_object must be an integer, got 'many' (its default is 2)"),
+    "a list given as a number": (
+        "vitacman-build", lambda f: ["dataset.splits=3"],
+        "dataset.splits must be a list, got 3"),
     "a protocol key that does not exist": (
         "vitacman-eval", lambda f: ["+eval.protocol.min_pionts=10"],
         "eval.protocol: unknown key(s) ['min_pionts']"),

@@ -12,7 +12,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from vitacman.config import CONF_DIR
+from vitacman.config import CONF_DIR, check_override_types
 
 _MAIN = {"config_path": str(CONF_DIR), "version_base": "1.3"}
 
@@ -31,9 +31,18 @@ def _fail(entry_point: str, err: Exception) -> None:
     sys.exit(1)
 
 
+def _check_types(entry_point: str, cfg: DictConfig) -> None:
+    """Fail at once, in one line, on an override of the wrong type (`check_override_types`)."""
+    try:
+        check_override_types(cfg)
+    except ValueError as err:
+        _fail(entry_point, err)
+
+
 @hydra.main(config_name="assets", **_MAIN)
 def assets(cfg: DictConfig) -> None:
     """Generate procedural articulated objects / index PartNet-Mobility folders."""
+    _check_types("vitacman-assets", cfg)
     from omegaconf import OmegaConf
 
     from vitacman.assets.catalog import build_catalog
@@ -60,6 +69,7 @@ def assets(cfg: DictConfig) -> None:
 @hydra.main(config_name="build", **_MAIN)
 def build(cfg: DictConfig) -> None:
     """Render objects in SAPIEN into a sharded dataset."""
+    _check_types("vitacman-build", cfg)
     from omegaconf import OmegaConf
 
     from vitacman.data.builder import format_report, run_build
@@ -83,6 +93,7 @@ def build(cfg: DictConfig) -> None:
 @hydra.main(config_name="train", **_MAIN)
 def train(cfg: DictConfig) -> None:
     """Train the flow net, its ablation, FlowBot3D or the detector."""
+    _check_types("vitacman-train", cfg)
     from vitacman.models.train import run_training
 
     try:
@@ -107,6 +118,7 @@ EVALUATORS = {"direction": "vitacman.eval.direction",
 @hydra.main(config_name="eval", **_MAIN)
 def evaluate(cfg: DictConfig) -> None:
     """Evaluate direction estimators, the detector or tactile rollouts."""
+    _check_types("vitacman-eval", cfg)
     import importlib
 
     from hydra.core.hydra_config import HydraConfig
@@ -126,6 +138,7 @@ def evaluate(cfg: DictConfig) -> None:
 @hydra.main(config_name="infer", **_MAIN)
 def infer(cfg: DictConfig) -> None:
     """Run the vision pipeline on a real RGB-D capture."""
+    _check_types("vitacman-infer", cfg)
     from hydra.core.hydra_config import HydraConfig
 
     from vitacman.perception.infer import format_summary, run_from_config
@@ -141,6 +154,7 @@ def infer(cfg: DictConfig) -> None:
 @hydra.main(config_name="demo", **_MAIN)
 def demo(cfg: DictConfig) -> None:
     """Run the whole pipeline on the built-in default and write a report."""
+    _check_types("vitacman-demo", cfg)
     from vitacman.demo import StageFailed, run_demo
 
     try:

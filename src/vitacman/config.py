@@ -41,3 +41,62 @@ def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
 
 
 register_resolvers()
+
+
+def _kind(value) -> str | None:
+    """The type class an override must keep: number, boolean, list, mapping (None: any)."""
+    from omegaconf import DictConfig, ListConfig
+
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int | float):
+        return "an integer" if isinstance(value, int) else "a number"
+    if isinstance(value, ListConfig | list | tuple):
+        return "a list"
+    if isinstance(value, DictConfig | dict):
+        return "a mapping"
+    return None  # strings and nulls take anything
+
+
+def check_override_types(cfg: DictConfig) -> None:
+    """At an entry point's start: ValueError naming the first command-line override whose value
+    is of another type than its key's default (a number given text, a list given a number...).
+
+    The defaults are the primary config composed with the same config-group choices and none of
+    the value overrides; a null override and a null default take anything; keys under
+    `trainer.`, `logger.` and `callbacks.` are Lightning's to check (`devices` takes 1, "auto"
+    or a list). Inside a running Hydra app only."""
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    hc = HydraConfig.get()
+    overrides = OverridesParser.create().parse_overrides(list(hc.overrides.task))
+    groups, values = [], []
+    for o, text in zip(overrides, hc.overrides.task, strict=True):
+        key = o.key_or_group
+        if key.startswith(("hydra", "trainer.", "logger.", "callbacks.")) or o.is_delete():
+            continue
+        is_group = (CONF_DIR / key.split("@")[0]).is_dir()
+        (groups if is_group else values).append((key, text, o.is_add()))
+    base = hydra.compose(hc.job.config_name, overrides=[text for _, text, _ in groups])
+    for key, text, added in values:
+        if added:
+            continue
+        try:
+            default = OmegaConf.select(base, key)
+            value = OmegaConf.select(cfg, key)
+        except Exception:  # noqa: BLE001 - an interpolation that needs the run: not checked
+            continue
+        if value is None:
+            continue
+        want, got = _kind(default), _kind(value)
+        numbers = {"an integer", "a number"}
+        if want is None or want == got or (want == "a number" and got == "an integer"):
+            continue
+        if want == "an integer" and got == "a number" and float(value).is_integer():
+            continue
+        if want in numbers and got in numbers:
+            continue  # 0.5 where the default is 1: a float is fine
+        raise ValueError(f"{key} must be {want}, got {value!r} (its default is {default!r}); "
+                         f"from the override {text!r}")
