@@ -46,6 +46,9 @@ CASES = {
     "a number given as text, caught for every entry point": (
         "vitacman-build", lambda f: ["dataset.views_per_object=many"],
         "dataset.views_per_object must be an integer, got 'many' (its default is 2)"),
+    "an integer given as a fraction": (
+        "vitacman-eval", lambda f: ["eval.protocol.min_handle_pixels=2.5"],
+        "eval.protocol.min_handle_pixels must be an integer, got 2.5 (its default is 20)"),
     "a list given as a number": (
         "vitacman-build", lambda f: ["dataset.splits=3"],
         "dataset.splits must be a list, got 3"),

@@ -91,12 +91,7 @@ def check_override_types(cfg: DictConfig) -> None:
         if value is None:
             continue
         want, got = _kind(default), _kind(value)
-        numbers = {"an integer", "a number"}
         if want is None or want == got or (want == "a number" and got == "an integer"):
-            continue
-        if want == "an integer" and got == "a number" and float(value).is_integer():
-            continue
-        if want in numbers and got in numbers:
-            continue  # 0.5 where the default is 1: a float is fine
+            continue  # an integer where the default is a float is fine, not the reverse
         raise ValueError(f"{key} must be {want}, got {value!r} (its default is {default!r}); "
                          f"from the override {text!r}")
