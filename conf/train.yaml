@@ -14,6 +14,7 @@ defaults:
   - datamodule: default
   - _self_
   - experiment: null
+  - debug: null            # debug=fdr|overfit|limit|profiler|default (conf/debug/)
 
 task_name: train
 seed: 0

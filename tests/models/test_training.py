@@ -241,3 +241,21 @@ def test_lightning_messages_print_once_under_hydra_logging(caplog):
         assert [r.getMessage() for r in caplog.records].count("once") == 1
     finally:
         package.removeHandler(own)
+
+
+@pytest.mark.parametrize("debug", ["fdr", "limit", "overfit"])
+def test_debug_configs_run(synthetic_dataset, tmp_path, debug):
+    """conf/debug/: one training batch (fdr), 2 batches for 3 epochs (limit), the same 3 batches
+    for 20 epochs (overfit); each run ends with its checkpoint and weights."""
+    import torch
+
+    from vitacman.config import compose
+    from vitacman.models.train import run_training
+
+    overrides = [o for o in train_overrides(synthetic_dataset, tmp_path, epochs=1)
+                 if not o.startswith(("trainer.max_epochs", "logger="))]
+    result = run_training(compose("train", [*overrides, f"debug={debug}"]))
+    assert result.weights.is_file()
+    state = torch.load(result.last, map_location="cpu", weights_only=True)
+    steps = {"fdr": 1, "limit": 3 * 2, "overfit": 20 * 3}[debug]
+    assert state["global_step"] == steps
