@@ -3,7 +3,7 @@
 # spatial prior (stride 8: 64x48 fine cells, most handles at least one cell wide) while the ViT
 # sees it downsampled to 256x192 (16x12 tokens: detector_cpu's ViT cost; a step costs ~1.5x
 # detector_cpu's, the prior and the decoder handling 4x the fine tokens). 5 epochs: ~1 h 40 min
-# on 2 cores (test mAP: the README's detector table). Data: det120 rendered at 512x384 (train
+# on 2 cores (test mAP: docs/detector.md's table). Data: det120 rendered at 512x384 (train
 # and val, 17 min), evaluated on det20 rendered at 512x384 (its test split):
 #   vitacman-build dataset=small dataset.name=det120_512 dataset.root=data/datasets/det120_512_procedural_seed0 \
 #       dataset.assets_index=data/assets/procedural/det120_seed_0/index.json dataset.joint_mode=uniform \

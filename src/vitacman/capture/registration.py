@@ -296,7 +296,7 @@ def depth_grid_normals(depth: np.ndarray, cam, source: np.ndarray, edge_threshol
     the normal of the depth pixel that registration put there (`source`, flat depth-image
     indices, -1 for none). On the colour grid, finer than the depth grid, neighbouring pixels
     share one depth pixel's plane and differences see its millimetre steps: measured in the
-    README's captures section. `window` > 1 first averages the depth over that many pixels a
+    captures page (docs/captures.md). `window` > 1 first averages the depth over that many pixels a
     side (`smooth_depth`): a millimetre step between neighbouring pixels a millimetre apart
     tilts a one-pixel difference by tens of degrees. Returns normals (H_c, W_c, 3) and valid
     (H_c, W_c)."""
