@@ -6,23 +6,12 @@ import statistics
 import time
 from pathlib import Path
 
-from omegaconf import OmegaConf
-
 from vitacman.assets.catalog import procedural_catalog
-from vitacman.config import compose
 
 
 def make_index(root: Path, categories: list[str], per_category: int) -> Path:
     """Procedural objects of the given categories and their asset index."""
     return Path(procedural_catalog(root, categories, per_category).index_json)
-
-
-def build_config(index: Path, root: Path, *overrides: str) -> tuple[dict, dict]:
-    """(dataset, render) config dicts of `vitacman-build` for an index and a dataset root."""
-    cfg = compose("build", [f"dataset.root={root}", f"dataset.assets_index={index}",
-                            *overrides])
-    return (OmegaConf.to_container(cfg.dataset, resolve=True),
-            OmegaConf.to_container(cfg.render, resolve=True))
 
 
 def timed(fn, repeats: int) -> float:

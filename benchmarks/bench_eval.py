@@ -10,8 +10,8 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from _common import build_config, make_index
-from vitacman.data.builder import run_build
+from _common import make_index
+from vitacman.data.builder import build_config, run_build
 from vitacman.direction import NormalOnlyEstimator, OracleEstimator, VitacmanEstimator
 from vitacman.eval import direction as ev
 from vitacman.eval.methods import Method, ground_truth_flow, no_flow

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import build_config, make_index
+from _common import make_index
 from vitacman.assets.index import read_index
+from vitacman.data.builder import build_config
 
 
 def time_views(index: Path, shader: str, spp: int, n: int) -> tuple[float, float]:

@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 from vitacman.assets.catalog import build_catalog, procedural_catalog
 from vitacman.config import compose
 from vitacman.data import ShardReader, ViewDataset, read_manifest
-from vitacman.data.builder import run_build, shard_paths
+from vitacman.data.builder import build_config, run_build, shard_paths
 
 
 @pytest.fixture(scope="module")
@@ -26,11 +26,8 @@ def asset_index(tmp_path_factory, renderer) -> Path:
 def tiny(index: Path, root: Path, **overrides):
     overrides = {"n_shards": 2, "views_per_object": 2, "max_points": 2048,
                  "min_visible_points": 50, **overrides}
-    cfg = compose("build", [f"dataset.root={root}", f"dataset.assets_index={index}",
-                            "render.width=160", "render.height=120"]
-                  + [f"dataset.{k}={v}" for k, v in overrides.items()])
-    return (OmegaConf.to_container(cfg.dataset, resolve=True),
-            OmegaConf.to_container(cfg.render, resolve=True))
+    return build_config(index, root, "render.width=160", "render.height=120",
+                        *(f"dataset.{k}={v}" for k, v in overrides.items()))
 
 
 def test_tiny_build_writes_shards_coco_and_manifest(asset_index, tmp_path):

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 import torch
-from omegaconf import OmegaConf
 from tests.models.conftest import train_overrides
 
 from vitacman.config import compose
@@ -22,20 +21,17 @@ sim = pytest.importorskip("vitacman.sim")
 @pytest.fixture(scope="module")
 def rendered_dataset(tmp_path_factory, renderer) -> Path:
     from vitacman.assets.catalog import procedural_catalog
-    from vitacman.data.builder import run_build
+    from vitacman.data.builder import build_config, run_build
 
     assets = tmp_path_factory.mktemp("assets")
     index = procedural_catalog(assets, ["microwave", "storage_furniture"], 3).index_json
     root = tmp_path_factory.mktemp("rendered")
-    cfg = compose("build", [f"dataset.root={root}", f"dataset.assets_index={index}",
-                            "render.width=160", "render.height=120", "dataset.n_shards=1",
-                            "dataset.views_per_object=4", "dataset.max_points=2048",
-                            "dataset.min_visible_points=50",
-                            "dataset.max_objects_per_split_category=null",
-                            "dataset.splits=[train,val]"])
-    manifest = run_build(OmegaConf.to_container(cfg.dataset, resolve=True),
-                         OmegaConf.to_container(cfg.render, resolve=True), seed=0, shard=None,
-                         progress=False)
+    dataset, render = build_config(index, root, "render.width=160", "render.height=120",
+                                   "dataset.n_shards=1", "dataset.views_per_object=4",
+                                   "dataset.max_points=2048", "dataset.min_visible_points=50",
+                                   "dataset.max_objects_per_split_category=null",
+                                   "dataset.splits=[train,val]")
+    manifest = run_build(dataset, render, seed=0, shard=None, progress=False)
     assert manifest["counts"]["by_split"]["val"] > 0
     return root
 

@@ -247,6 +247,19 @@ def settings_from_config(dataset: dict, render: dict) -> BuildSettings:
     return BuildSettings(**values, render=render)
 
 
+def build_config(index: str | Path, root: str | Path, *overrides: str) -> tuple[dict, dict]:
+    """The (dataset, render) config dicts of `vitacman-build` for an asset index and a dataset
+    root, with `vitacman-build`-style overrides (`dataset.views_per_object=3`, ...): what
+    `run_build` takes, for scripts, benchmarks and tests."""
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+
+    cfg = compose("build", [f"dataset.root={root}", f"dataset.assets_index={index}", *overrides])
+    return (OmegaConf.to_container(cfg.dataset, resolve=True),
+            OmegaConf.to_container(cfg.render, resolve=True))
+
+
 def run_build(dataset: dict, render: dict, seed: int, shard: int | None,
               progress: bool = True, config: dict | None = None) -> dict | None:
     """`vitacman-build`: one shard (shard=i) or all of them, then the merge when complete.
