@@ -28,6 +28,11 @@ demo:
     experiment: flownet_smoke
     num_points: 1024           # the training density; the direction methods use it too
     overrides: []              # experiment=flownet_smoke stops at trainer.max_time (3 min)
+  select:                      # vitacman-eval -m hparams_search=<search>: one Optuna study per
+    searches:                  # method on the val split; the direction and rollout stages
+      vitacman: direction_estimator            # take the winners (eval.hparams_from)
+      no_normal: direction_estimator_no_normal
+    overrides: []
   direction:                   # vitacman-eval eval=direction
     overrides: []
   rollout:                     # vitacman-eval eval=rollout: every method's direction, Tac-Man and

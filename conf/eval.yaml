@@ -6,6 +6,7 @@ defaults:
   - eval: direction
   - _self_
   - experiment: null
+  - hparams_search: null   # hparams_search=direction_estimator: choose on val (-m, Optuna)
 
 task_name: eval
 seed: 0

@@ -55,6 +55,8 @@ TINY_DEMO = {
                                "render.width=160", "render.height=120"],
     "demo.train.num_points": 256,
     "demo.train.overrides": ["trainer.max_epochs=1"],
+    "demo.select.overrides": ["hydra.sweeper.n_trials=2", "eval.protocol.min_handle_pixels=1",
+                              "eval.progress=false"],
     "demo.direction.overrides": ["eval.progress=false"],
     "demo.rollout.overrides": ["eval.max_parts=1", "eval.controllers=[tacman,open_loop]",
                                "eval.oracle_rotated_deg=[30]", "eval.control.max_steps=250",

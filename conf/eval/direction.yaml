@@ -28,3 +28,8 @@ protocol:
   pairing_min_ratio: 0.8  # share of the handle on its part's mask (perception's pairing rule)
   max_view_angle_deg: 75.0  # opening direction at the centroid vs. the direction to the camera
 progress: true
+# Hyperparameters chosen on the val split (vitacman.eval.selection, conf/hparams_search/):
+objective: null           # a method: vitacman-eval returns its main-table mean (the study's
+                          # objective) and writes objective.json
+failure_deg: 90.0         # a failure counts as this in the objective (a random direction's mean)
+hparams_from: []          # optimization_results.yaml of val studies: their best_params are set

@@ -24,6 +24,7 @@ max_parts: null             # at most this many (object, part) pairs (after shar
 shard: 0                    # this job's shard of the objects (every num_shards-th object) ...
 num_shards: 1               # ... out of this many
 progress: true
+hparams_from: []            # optimization_results.yaml of val studies (vitacman.eval.selection)
 render:                     # vitacman.sim.RenderSettings of the view and the GIF
   width: 320
   height: 240

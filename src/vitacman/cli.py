@@ -126,13 +126,19 @@ def evaluate(cfg: DictConfig) -> None:
     if cfg.eval.name not in EVALUATORS:
         _fail("vitacman-eval", ValueError(f"unknown eval={cfg.eval.name}; "
                                           f"known: {', '.join(sorted(EVALUATORS))}"))
+    from vitacman.eval.selection import apply_selected, write_objective
+
     module = importlib.import_module(EVALUATORS[cfg.eval.name])
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
+        for key, value in apply_selected(cfg).items():
+            print(f"vitacman-eval: {key}={value} (chosen on val)")
         summary = module.run_eval(cfg, out_dir)
+        objective = write_objective(cfg, out_dir)
     except (FileNotFoundError, ValueError) as err:  # missing dataset, checkpoint, bad config
         _fail("vitacman-eval", err)
     print(summary)
+    return objective  # a study's trial value (hparams_search=...); None otherwise
 
 
 @hydra.main(config_name="infer", **_MAIN)

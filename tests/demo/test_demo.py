@@ -9,7 +9,8 @@ from vitacman.demo import run_demo
 
 pytestmark = pytest.mark.slow
 
-SECTIONS = ("## Stages", "## Dataset", "## Training", "## Direction estimation",
+SECTIONS = ("## Stages", "## Dataset", "## Training", "## Settings chosen on the val split",
+            "## Direction estimation",
             "## Tactile rollouts", "## Configuration")
 
 
@@ -17,7 +18,7 @@ def test_every_stage_runs_and_the_report_has_every_section(tiny_demo):
     cfg, result = tiny_demo
     assert [r.name for r in result.records] == [
         "assets", "dataset", "train_flownet", "train_flownet_no_normal", "train_flowbot3d",
-        "direction", "rollout"]
+        "select_vitacman", "select_no_normal", "direction", "rollout"]
     assert not any(r.reused for r in result.records)
     assert all(r.seconds > 0 and (r.folder / "stage.json").is_file() for r in result.records)
     report = result.report_md.read_text()

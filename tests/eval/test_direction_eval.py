@@ -34,24 +34,6 @@ def test_statistics_equal_scipy_and_hand_computation():
     assert [stars(x) for x in (1e-5, 5e-4, 5e-3, 0.03, 0.2)] == ["****", "***", "**", "*", "ns"]
 
 
-@pytest.fixture(scope="module")
-def test_split(tmp_path_factory, renderer):
-    """A built dataset of two held-out objects: a door (revolute) and a table (drawers), at
-    200x150: handles are a few pixels, so the runs below take a visible handle from 1 pixel."""
-    from vitacman.assets.catalog import procedural_catalog
-    from vitacman.data.builder import build_config, run_build
-
-    tmp = tmp_path_factory.mktemp("eval")
-    index = procedural_catalog(tmp / "assets", ["door", "table"]).index_json
-    dataset, render = build_config(index, tmp / "ds", "dataset.n_shards=1",
-                                   "dataset.views_per_object=3", "dataset.max_points=4096",
-                                   "render.width=200", "render.height=150")
-    manifest = run_build(dataset, render, 0, None, False)
-    stored, skipped = manifest["counts"]["by_split"]["test"], manifest["skipped"]["total"]
-    assert stored + skipped == 6 and stored >= 5  # a view may show no movable part
-    return ev.open_split(tmp / "ds" / "manifest.json", "test")
-
-
 LOW_RES = Protocol(min_handle_pixels=1)
 
 
@@ -190,3 +172,4 @@ def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):
     cfg["flowbot3d"]["checkpoint"] = str(ckpt)  # holds a flownet, not a flowbot3d
     with pytest.raises(ValueError, match="flowbot3d"):
         build_methods(cfg)
+

@@ -4,6 +4,8 @@ Stages (folders under `demo.root`, each a cached `Stage`):
   assets                 procedural objects of the eight categories (paper split by category)
   dataset                rendered views (training categories train/val, held-out test)
   train_<model>          the flow net, the no-normal ablation and FlowBot3D (CSV-logged)
+  select_<method>        the method's estimator settings chosen on the val split (an Optuna
+                         study, conf/hparams_search/); applied to the stages below
   direction              the direction table on the held-out categories: five methods,
                          paired one-sided tests, violin plot
   rollout                tactile rollouts from each method's direction, Tac-Man and open loop
@@ -60,21 +62,37 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
             ("checkpoints/best.ckpt",), after=("dataset",), title=f"Training: {model}"))
         checkpoints[METHOD_OF_MODEL[model]] = root / name / "checkpoints" / "best.ckpt"
     trained = tuple(f"train_{m}" for m in demo["train"]["models"])
-    method_overrides = [
-        f"eval.methods.{method}.{key}"
-        for method, ckpt in checkpoints.items()
-        for key in (f"checkpoint={ckpt}", f"num_points={demo['train']['num_points']}")]
+    overrides_of = {method: [f"eval.methods.{method}.checkpoint={ckpt}",
+                             f"eval.methods.{method}.num_points={demo['train']['num_points']}"]
+                    for method, ckpt in checkpoints.items()}
+    method_overrides = [o for overrides in overrides_of.values() for o in overrides]
+    studies = []
+    for method, search in (demo.get("select") or {}).get("searches", {}).items():
+        if method not in checkpoints:
+            raise ValueError(f"demo.select.searches: {method} has no trained model "
+                             f"(demo.train.models gives {sorted(checkpoints)})")
+        name = f"select_{method}"
+        stages.append(Stage(
+            name, "eval",
+            (f"seed={seed}", f"hparams_search={search}",
+             f"eval.dataset={dataset / 'manifest.json'}", *overrides_of[method],
+             *_listed(demo["select"]["overrides"])),
+            ("optimization_results.yaml", "study.md"), after=("dataset", *trained),
+            title=f"Estimator settings of {method}, chosen on val", multirun=True))
+        studies.append(name)
+    winners = ",".join(str(root / name / "optimization_results.yaml") for name in studies)
+    chosen = [f"eval.hparams_from=[{winners}]"] if studies else []
     stages.append(Stage(
         "direction", "eval",
         (f"seed={seed}", "eval=direction", f"eval.dataset={dataset / 'manifest.json'}",
-         *method_overrides, *_listed(demo["direction"]["overrides"])),
-        ("results.json", "table.md", "violin.png"), after=("dataset", *trained),
+         *method_overrides, *chosen, *_listed(demo["direction"]["overrides"])),
+        ("results.json", "table.md", "violin.png"), after=("dataset", *trained, *studies),
         title="Direction estimation on held-out categories"))
     stages.append(Stage(
         "rollout", "eval",
         (f"seed={seed}", "eval=rollout", f"eval.assets_index={index}",
-         *method_overrides, *_listed(demo["rollout"]["overrides"])),
-        ("results.json", "table.md"), after=("assets", *trained),
+         *method_overrides, *chosen, *_listed(demo["rollout"]["overrides"])),
+        ("results.json", "table.md"), after=("assets", *trained, *studies),
         title="Tactile rollouts"))
     return stages
 

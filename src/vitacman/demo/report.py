@@ -97,8 +97,30 @@ def _images(folder: Path, root: Path) -> list[str]:
             for p in sorted(folder.glob("*.png")) + sorted(folder.glob("*.gif"))]
 
 
+def ordering_line(results: Mapping, alpha: float = 0.01) -> str:
+    """The methods' order by main-table mean (centroid grasp) and, for the reference against
+    each learned or learning-free baseline, whether it is lower with one-sided paired p < alpha."""
+    grasp = results["grasps"]["centroid"]
+    means = {n: s["mean_deg"] for n, s in grasp["methods"].items() if s.get("n")}
+    order = " < ".join(f"{n} {v:.2f}" for n, v in sorted(means.items(), key=lambda kv: kv[1]))
+    ref = results.get("reference")
+    verdicts = []
+    for pair, test in grasp["pairs"].items():
+        other = pair.removeprefix(f"{ref}_vs_")
+        if other == "oracle" or test.get("p_t") is None:
+            continue
+        below = test["p_t"] < alpha
+        verdicts.append(f"{ref} {'<' if below else 'not significantly <'} {other} "
+                        f"(p = {test['p_t']:.2g})")
+    line = f"Ordering shown (main table, mean deg): {order}."
+    if verdicts:
+        line += f" One-sided paired t-tests at p < {alpha}: " + "; ".join(verdicts) + "."
+    return line
+
+
 def _direction_section(record: StageRecord, root: Path) -> list[str]:
-    lines = [(record.folder / "table.md").read_text().strip(), "",
+    results = json.loads((record.folder / "results.json").read_text())
+    lines = [ordering_line(results), "", (record.folder / "table.md").read_text().strip(), "",
              "The paper's figures on its held-out PartNet-Mobility categories (mean ± std, "
              "deg): " + ", ".join(f"{m} {v}" for m, v in PAPER_DIRECTION.items()) + "."]
     return lines + [""] + _images(record.folder, root)
@@ -124,6 +146,11 @@ def report_markdown(root: Path, records: Sequence[StageRecord], demo: Mapping) -
     trained = [r for r in records if r.name.startswith("train_")]
     if trained:
         lines += ["", "## Training", "", *_training_section(trained, root)]
+    studies = [r for r in records if r.name.startswith("select_")]
+    if studies:
+        lines += ["", "## Settings chosen on the val split (training categories)", ""]
+        for r in studies:
+            lines += [(r.folder / "study.md").read_text().strip(), ""]
     if "direction" in by_name:
         lines += ["", "## Direction estimation (held-out categories)", "",
                   *_direction_section(by_name["direction"], root)]

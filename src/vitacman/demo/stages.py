@@ -35,7 +35,8 @@ class StageFailed(RuntimeError):
 @dataclass(frozen=True)
 class Stage:
     """`entry_point` is a `vitacman.cli` function ("train", "eval", ...); `outputs` are paths
-    relative to the stage folder that must exist afterwards; `after` the stages it reads."""
+    relative to the stage folder that must exist afterwards; `after` the stages it reads;
+    `multirun`: a Hydra sweep (`-m`, the stage folder is its sweep folder), e.g. a study."""
 
     name: str
     entry_point: str
@@ -43,6 +44,7 @@ class Stage:
     outputs: tuple[str, ...]
     after: tuple[str, ...] = ()
     title: str = ""
+    multirun: bool = False
 
 
 @dataclass
@@ -59,6 +61,9 @@ class StageRecord:
 
 def command_line(stage: Stage, folder: Path) -> list[str]:
     """The shell form of the stage's command (what a user would type)."""
+    if stage.multirun:
+        return [f"vitacman-{stage.entry_point}", "-m", *stage.overrides,
+                f"hydra.sweep.dir={folder}"]
     return [f"vitacman-{stage.entry_point}", *stage.overrides, f"hydra.run.dir={folder}"]
 
 
@@ -66,6 +71,8 @@ def stage_key(stage: Stage, upstream: Mapping[str, str]) -> str:
     payload = {"entry_point": stage.entry_point, "overrides": list(stage.overrides),
                "outputs": list(stage.outputs),
                "after": {name: upstream[name] for name in stage.after}}
+    if stage.multirun:
+        payload["multirun"] = True
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -1,8 +1,10 @@
 """Aggregate a multirun's direction results over seeds: mean and spread of each method's mean.
 
 Installed as a Hydra callback (conf/hydra/default.yaml): after `vitacman-eval -m seed=0,1,2`
-it writes `aggregate.json` and `aggregate.md` into the sweep directory. Sweeps of other tasks
-have no results.json and are left alone.
+it writes `aggregate.json` and `aggregate.md` into the sweep directory. A study (the Optuna
+sweeper, `hparams_search=...`) gets `study.json` / `study.md` instead: its trials are settings,
+not seeds (`vitacman.eval.selection`). Sweeps of other tasks have no results.json and are left
+alone.
 """
 
 from __future__ import annotations
@@ -49,6 +51,22 @@ def aggregate_markdown(agg: dict) -> str:
     return "\n".join(lines)
 
 
+def write_study(sweep: Path) -> None:
+    """study.json / study.md of an Optuna study's sweep folder."""
+    from omegaconf import OmegaConf
+
+    from vitacman.eval.selection import study_markdown, study_rows
+
+    rows = study_rows(sweep)
+    if not rows:
+        return
+    best_file = sweep / "optimization_results.yaml"
+    best = OmegaConf.to_container(OmegaConf.load(best_file)) if best_file.is_file() else None
+    write_json_atomic(sweep / "study.json", {"trials": rows, "best": best})
+    write_bytes_atomic(sweep / "study.md", study_markdown(rows, best).encode())
+    print(f"study of {len(rows)} trials in {sweep / 'study.md'}")
+
+
 class AggregateSeeds(Callback):
     """Hydra callback: aggregate every job's results.json at the end of a multirun."""
 
@@ -56,6 +74,9 @@ class AggregateSeeds(Callback):
         sweep = Path(config.hydra.sweep.dir)
         files = sorted(sweep.glob("*/results.json"))
         if not files:
+            return
+        if "optuna" in str(config.hydra.sweeper.get("_target_", "")):
+            write_study(sweep)
             return
         agg = aggregate_runs(files)
         write_json_atomic(sweep / "aggregate.json", agg)

@@ -29,6 +29,7 @@ from vitacman.data.schema import semantic_labels
 from vitacman.eval.methods import Method, build_methods
 from vitacman.eval.plots import binned_error_plot, violin_plot
 from vitacman.eval.protocol import MAIN, REASONS, Protocol, paired_handle_pixels, view_angle_deg
+from vitacman.eval.selection import selected_params
 from vitacman.eval.stats import paired_test, stars, summarize
 from vitacman.geometry import joint_direction
 
@@ -358,7 +359,8 @@ def run_eval(cfg, out_dir: Path) -> str:
     reference = cfg.eval.reference if cfg.eval.reference in names else None
     records, seconds = run_methods(dataset, methods, protocol, bool(cfg.eval.progress))
     results = {**analyse(records, names, reference, protocol), "seconds": seconds,
-               "parts": len(records)}
+               "parts": len(records),
+               "hparams": selected_params(list(cfg.eval.get("hparams_from") or []))}
     paths = write_outputs(out_dir, records, results, names, skipped)
     for logger in (instantiate(c) for c in (cfg.get("logger") or {}).values()):
         logger.log_metrics(metrics_for_logger(results))

@@ -64,7 +64,9 @@ def build_method(name: str, cfg: Mapping) -> Method:
 
 
 def build_methods(methods: Mapping[str, Mapping]) -> tuple[list[Method], dict[str, str]]:
-    """The runnable methods in the paper's order, and {name: reason} for the others."""
+    """The runnable methods in the paper's order, and {name: reason} for the others; a method
+    set to null (`eval.methods.oracle=null`) is left out."""
+    methods = {name: cfg for name, cfg in methods.items() if cfg is not None}
     names = [n for n in ORDER if n in methods] + [n for n in methods if n not in ORDER]
     built, skipped = [], {}
     for name in names:

@@ -1,0 +1,19 @@
+# @package _global_
+# The paper's direction table at CPU scale, one command (vitacman-demo's stage chain):
+#   vitacman-demo experiment=table_direction_cpu                 # one seed
+#   vitacman-demo -m experiment=table_direction_cpu seed=0,1,2   # seeds, then aggregate.md
+# Stages: 80 procedural objects (10 per category, paper split), 20 views each, the three nets
+# trained 15 min each, the estimators' neighbourhood chosen on the training categories'
+# validation views, then the held-out categories scored once under the main protocol.
+# Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
+# docs/results/direction_cpu.md.
+task_name: table_direction_cpu
+
+demo:
+  root: ${paths.output_dir}/table_direction_cpu/seed${seed}
+  assets:
+    per_category: 10
+  dataset:
+    overrides: [dataset=small, dataset.views_per_object=20]
+  train:
+    overrides: [trainer.max_time=00:00:15:00, trainer.max_epochs=400]

@@ -1,0 +1,32 @@
+# @package _global_
+# The no-normal ablation's estimator settings chosen on the training categories' val views (Optuna):
+#   vitacman-eval -m hparams_search=direction_estimator_no_normal eval.dataset=<build>/manifest.json \
+#       eval.methods.no_normal.checkpoint=<train run>/checkpoints/best.ckpt
+# Each trial scores one setting on the val split and returns the method's main-table mean (a
+# failure counts eval.failure_deg); the sweep folder keeps optimization_results.yaml (the
+# winner) and study.md (every trial). Apply the winner to the held-out test split, once:
+#   vitacman-eval eval.hparams_from=[<sweep dir>/optimization_results.yaml] ...
+# Vi-TacMan's own: hparams_search=direction_estimator. A wider search:
+#   ... hydra/sweeper/sampler=tpe hydra.sweeper.n_trials=30 \
+#       "eval.methods.no_normal.estimator.k=int(interval(8,1024))"
+defaults:
+  - override /hydra/sweeper: optuna
+  - override /hydra/sweeper/sampler: grid
+
+task_name: hparams_search
+eval:
+  split: val               # never test: eval.hparams_from refuses a study run on another split
+  objective: no_normal
+  methods:                 # the searched method and Normal-only (cheap, for context) run
+    flowbot3d: null
+    vitacman: null
+    oracle: null
+
+hydra:
+  sweeper:
+    direction: minimize
+    study_name: ${eval.objective}_estimator
+    n_trials: 20           # the grid sampler runs each combination once (7 here)
+    n_jobs: 1
+    params:
+      eval.methods.no_normal.estimator.k: choice(8, 16, 32, 64, 128, 256, 512)
