@@ -20,6 +20,7 @@ eval:
   methods:                 # the searched method and Normal-only (cheap, for context) run
     flowbot3d: null
     vitacman: null
+    no_normal: {memoize: true}  # the net's predictions are reused by every trial
     oracle: null
 
 hydra:

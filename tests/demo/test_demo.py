@@ -34,6 +34,27 @@ def test_every_stage_runs_and_the_report_has_every_section(tiny_demo):
     page = result.report_html.read_text()
     assert page.count("base64,") == len(images) and 'base64,"' not in page
     assert "| flownet | 1 |" in report  # one epoch, read back from the CSV logger
+    assert "Ordering shown (main table, mean deg):" in report
+
+
+def test_the_direction_stage_takes_the_settings_chosen_on_val(tiny_demo):
+    """Each select_<method> stage is an Optuna study on the val split; the direction stage
+    scores the test split with the winners (recorded in its results.json)."""
+    import json
+
+    from omegaconf import OmegaConf
+
+    _, result = tiny_demo
+    chosen = {}
+    for name in ("select_vitacman", "select_no_normal"):
+        best = OmegaConf.load(result.root / name / "optimization_results.yaml")
+        chosen.update(best.best_params)
+        trial = OmegaConf.load(next((result.root / name).glob("*/.hydra/config.yaml")))
+        assert trial.eval.split == "val"
+    results = json.loads((result.root / "direction" / "results.json").read_text())
+    assert set(chosen) == {"eval.methods.vitacman.estimator.k",
+                           "eval.methods.no_normal.estimator.k"}
+    assert results["hparams"] == chosen
 
 
 def test_a_second_run_reuses_every_stage(tiny_demo):

@@ -82,3 +82,27 @@ def test_released_style_state_dict_loads_weights_only(tmp_path):
     fresh = build_flownet(TINY_NET)
     fresh.load_state_dict(state)  # strict: every name matches
     assert any(k.startswith("sa1.") for k in state) and any(k.startswith("mlp_out.") for k in state)
+
+
+def test_memoized_predictions_are_shared_by_predictors_of_one_net(tmp_path):
+    """A study's trials each build the method again: with memoize, the second predictor of the
+    same checkpoint returns the first one's prediction; without, it predicts the same again."""
+    import numpy as np
+
+    from vitacman.models.flow_predictor import network_flow
+
+    config = {"name": "flownet", "kind": "vitacman", "net": TINY_NET}
+    ckpt = tmp_path / "model.pt"
+    torch.save({"model": build_net(config).state_dict(), "name": "flownet", "config": config},
+               ckpt)
+    gen = np.random.default_rng(0)
+    view = {"sample_id": "v0", "points": gen.random((700, 3), dtype=np.float32),
+            "normals": gen.standard_normal((700, 3)).astype(np.float32),
+            "movable": (gen.random(700) < 0.4).astype(np.int64)}
+    first = network_flow(ckpt, "flownet", 256, memoize=True)(view, 1)
+    again = network_flow(ckpt, "flownet", 256, memoize=True)(view, 1)
+    fresh = network_flow(ckpt, "flownet", 256)(view, 1)
+    assert again is first and fresh is not first
+    np.testing.assert_array_equal(fresh, first)
+    other_part = network_flow(ckpt, "flownet", 256, memoize=True)(view, 0)
+    assert other_part is not first

@@ -8,13 +8,21 @@ from pathlib import Path
 
 import numpy as np
 
+# (checkpoint, its mtime, model, num_points, seed) -> {(sample_id, part): flow}: the
+# predictions of `memoize=True` predictors, shared by every predictor of the same net in this
+# process (the trials of a study score the same views with the same net)
+_MEMO: dict[tuple, dict[tuple[str, int], np.ndarray]] = {}
 
-def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int = 0):
+
+def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int = 0,
+                 memoize: bool = False):
     """The flow a trained checkpoint predicts for part k of a view, on every point.
 
     The view's points are dealt at random (seeded) into chunks of `num_points` (the training
     density; the last chunk is topped up by repetition), predicted as one batch, and put back:
     every point gets the flow the network predicts for it in a cloud like the ones it saw.
+    `memoize`: keep each (view `sample_id`, part) prediction in memory for later predictors of
+    the same checkpoint and settings (a study's trials); the prediction is deterministic.
     """
     import torch
 
@@ -24,8 +32,18 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     if not path.exists():
         raise FileNotFoundError(f"checkpoint {path} does not exist")
     net = load_flow_model(path, expect_name=model)
+    memo = (_MEMO.setdefault((str(path.resolve()), path.stat().st_mtime_ns, model, num_points,
+                              seed), {}) if memoize else None)
 
     def predict(view: Mapping, k: int) -> np.ndarray:
+        if memo is None:
+            return _predict(view, k)
+        key = (str(view["sample_id"]), k)
+        if key not in memo:
+            memo[key] = _predict(view, k)
+        return memo[key]
+
+    def _predict(view: Mapping, k: int) -> np.ndarray:
         n = len(view["points"])
         order = np.random.default_rng(seed).permutation(n)
         chunks = -(-n // num_points)
