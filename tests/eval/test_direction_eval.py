@@ -165,10 +165,13 @@ def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):
     methods, skipped = build_methods(cfg)
     assert "vitacman" in [m.name for m in methods] and "vitacman" not in skipped
     vitacman = next(m for m in methods if m.name == "vitacman")
-    records, _ = ev.run_methods(test_split, [vitacman], LOW_RES, progress=False)
+    records, _ = ev.run_methods(test_split, [vitacman], LOW_RES, progress=False,
+                                diagnose_flow=True)
     outcomes = [("centroid", "vitacman") in r["errors"] or ("centroid", "vitacman") in r["failures"]
                 for r in records]
     assert records and all(outcomes)  # an error or a counted failure on every part
+    assert all(set(r["flow"]) == {"vitacman"} and "nonrigid" in r["flow"]["vitacman"]
+               for r in records)  # the learned flow diagnosed on every part
     cfg["flowbot3d"]["checkpoint"] = str(ckpt)  # holds a flownet, not a flowbot3d
     with pytest.raises(ValueError, match="flowbot3d"):
         build_methods(cfg)

@@ -26,6 +26,7 @@ from tqdm import tqdm
 from vitacman.data import ViewDataset
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.data.schema import semantic_labels
+from vitacman.eval.flow_diagnosis import diagnosis_markdown, flow_stats, group_table
 from vitacman.eval.methods import Method, build_methods
 from vitacman.eval.plots import binned_error_plot, violin_plot
 from vitacman.eval.protocol import MAIN, REASONS, Protocol, paired_handle_pixels, view_angle_deg
@@ -76,10 +77,12 @@ def truth_at(view: Mapping, k: int, g: np.ndarray) -> np.ndarray:
 
 
 def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol | None = None,
-                progress: bool = True) -> tuple[list[dict], dict[str, float]]:
+                progress: bool = True, diagnose_flow: bool = False
+                ) -> tuple[list[dict], dict[str, float]]:
     """Per (view, part) records with the protocol's attributes (semantic class, points, handle
     pixels, view angle at the centroid, `set`: "main" or the exclusion reason) and, for each
-    grasp and method, the error or the failure reason; and the seconds each method spent."""
+    grasp and method, the error or the failure reason; and the seconds each method spent.
+    `diagnose_flow`: also `flow`: {network method: `flow_stats` against the true flow}."""
     protocol = protocol or Protocol()
     records, seconds = [], {m.name: 0.0 for m in methods}
     for view, k, handles in tqdm(part_items(dataset, protocol), desc="direction eval",
@@ -94,7 +97,16 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                   "semantic": semantic, "n_points": n_points,
                   "handle_pixels": handles.get(k, 0), "view_angle_deg": angle,
                   "set": protocol.reason(semantic, n_points, k in handles, angle) or MAIN,
-                  "errors": {}, "failures": {}}
+                  "errors": {}, "failures": {}, "flow": {}}
+        flows = {}
+        for method in methods:  # a part's flow does not depend on the grasp point
+            start = time.perf_counter()
+            flows[method.name] = method.flow(view, k)
+            seconds[method.name] += time.perf_counter() - start
+            if diagnose_flow and method.flow_source == "network":
+                record["flow"][method.name] = flow_stats(
+                    view["points"][movable], flows[method.name][movable],
+                    view["flows"][k - 1][movable], centroid)
         for grasp in GRASPS:
             g = grasp_point(view, k, grasp)
             if g is None:
@@ -106,7 +118,7 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                 start = time.perf_counter()
                 try:
                     direction, info = method.estimator.estimate(
-                        view["points"], view["normals"], movable, method.flow(view, k), g)
+                        view["points"], view["normals"], movable, flows[method.name], g)
                     reason = "" if info["valid"] else info["reason"]
                 except ValueError as err:
                     direction, reason = None, f"bad input: {err}"
@@ -189,6 +201,9 @@ def analyse(records: list[dict], names: list[str], reference: str | None,
         for name, subset in subsets.items()}
     out["view_angle"] = {"sets": list(FRONT_SETS),
                          "bins": view_angle_bins(records, "centroid", names)}
+    if any(r.get("flow") for r in main):
+        out["flow_diagnosis"] = {key: group_table(main, names, key)
+                                 for key in ("category", "joint_type")}
     return out
 
 
@@ -301,6 +316,10 @@ def write_outputs(out_dir: Path, records: list[dict], results: dict, names: list
     write_json_atomic(paths["results"], {**results, "skipped_methods": skipped})
     write_bytes_atomic(paths["per_sample"], per_sample_csv(records, names).encode())
     write_bytes_atomic(paths["table"], markdown_table(results, names, skipped).encode())
+    if "flow_diagnosis" in results:
+        paths["flow_diagnosis"] = out_dir / "flow_diagnosis.md"
+        write_bytes_atomic(paths["flow_diagnosis"], diagnosis_markdown(
+            [r for r in records if r["set"] == MAIN], names).encode())
     reference = results["reference"]
     main = [r for r in records if r["set"] == MAIN]
     for grasp in GRASPS:
@@ -357,7 +376,8 @@ def run_eval(cfg, out_dir: Path) -> str:
     dataset = open_split(Path(cfg.eval.dataset), cfg.eval.split)
     names = [m.name for m in methods]
     reference = cfg.eval.reference if cfg.eval.reference in names else None
-    records, seconds = run_methods(dataset, methods, protocol, bool(cfg.eval.progress))
+    records, seconds = run_methods(dataset, methods, protocol, bool(cfg.eval.progress),
+                                   bool(cfg.eval.get("diagnose_flow", False)))
     results = {**analyse(records, names, reference, protocol), "seconds": seconds,
                "parts": len(records),
                "hparams": selected_params(list(cfg.eval.get("hparams_from") or []))}

@@ -23,11 +23,13 @@ class MethodUnavailable(RuntimeError):
 
 @dataclass
 class Method:
-    """A benchmarked method: its name, its estimator and the flow it is fed."""
+    """A benchmarked method: its name, its estimator and the flow it is fed (`flow_source`:
+    "network", "ground_truth" or None)."""
 
     name: str
     estimator: DirectionEstimator
     flow: FlowSource
+    flow_source: str | None = None
 
 
 def ground_truth_flow(view: Mapping, k: int) -> np.ndarray:
@@ -60,7 +62,7 @@ def build_method(name: str, cfg: Mapping) -> Method:
     else:
         raise ValueError(f"method {name}: flow_source must be network, ground_truth or null, "
                          f"got {source!r}")
-    return Method(name, instantiate(cfg["estimator"]), flow)
+    return Method(name, instantiate(cfg["estimator"]), flow, source)
 
 
 def build_methods(methods: Mapping[str, Mapping]) -> tuple[list[Method], dict[str, str]]:

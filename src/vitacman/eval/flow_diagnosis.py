@@ -1,0 +1,103 @@
+"""What a learned flow gets wrong on a part, measured against the ground-truth flow on the same
+points (`eval.diagnose_flow=true` of the direction benchmark).
+
+Per (sample, network method), over the part's points whose true flow is not zero:
+  angle_deg        median per-point angle between predicted and true flow
+  mean_angle_deg   angle between the mean predicted and the mean true flow vector
+  magnitude_ratio  median |predicted| / |true|, point by point (1: the right size)
+  profile_corr     correlation of |predicted| with |true| over the points: a hinge's flow
+                   grows with the distance to the axis, a slider's is flat (nan when either
+                   is constant)
+  nonrigid         RMS residual of one rigid (Kabsch) fit of the predicted flow over the whole
+                   part, over the RMS predicted flow (0: a rigid motion, as the truth is)
+  lever_m          RMS distance of the part's points from the grasp point: how far the local
+                   fits are carried
+The mask is not diagnosed: the benchmark feeds the nets the ground-truth part mask and their
+flow is zero off it (`mask_output`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+import numpy as np
+
+from vitacman.geometry import kabsch_flow
+
+STATS = ("angle_deg", "mean_angle_deg", "magnitude_ratio", "profile_corr", "nonrigid",
+         "lever_m")
+
+
+def _angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1),
+                                 (a * b).sum(-1)))
+
+
+def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
+               grasp: np.ndarray, min_flow: float = 1e-9) -> dict[str, float]:
+    """The statistics above for one part: points, predicted, truth (N, 3), grasp (3,), one frame.
+    All nan when no point moves in the truth."""
+    p, f, t = (np.asarray(a, np.float64) for a in (points, predicted, truth))
+    t_norm, f_norm = np.linalg.norm(t, axis=1), np.linalg.norm(f, axis=1)
+    moving = t_norm > min_flow
+    if moving.sum() < 3:
+        return dict.fromkeys(STATS, float("nan"))
+    p, f, t, t_norm, f_norm = p[moving], f[moving], t[moving], t_norm[moving], f_norm[moving]
+    fit = kabsch_flow(p[None], f[None])
+    R, shift = np.asarray(fit.R[0], np.float64), np.asarray(fit.t[0], np.float64)
+    residual = p @ R.T + shift - (p + f)
+    rms_flow = np.sqrt((f_norm ** 2).mean())
+    corr = (float(np.corrcoef(f_norm, t_norm)[0, 1])
+            if f_norm.std() > 0 and t_norm.std() > 0 else float("nan"))
+    return {
+        "angle_deg": float(np.median(_angles_deg(f, t))),
+        "mean_angle_deg": float(_angles_deg(f.mean(0), t.mean(0))),
+        "magnitude_ratio": float(np.median(f_norm / t_norm)),
+        "profile_corr": corr,
+        "nonrigid": float(np.sqrt((residual ** 2).sum(1).mean()) / rms_flow)
+        if rms_flow > 0 else float("nan"),
+        "lever_m": float(np.sqrt(((p - grasp) ** 2).sum(1).mean())),
+    }
+
+
+def group_table(records: Iterable[Mapping], methods: list[str], key: str) -> list[dict]:
+    """Per value of `key` (category, joint_type) and method: n and the median of each statistic
+    over the samples, with the method's mean direction error (centroid grasp) beside them."""
+    rows = []
+    records = [r for r in records if r.get("flow")]
+    for group in sorted({r[key] for r in records}):
+        inside = [r for r in records if r[key] == group]
+        for name in methods:
+            stats = [r["flow"][name] for r in inside if name in r["flow"]]
+            errors = [r["errors"][("centroid", name)] for r in inside
+                      if ("centroid", name) in r["errors"]]
+            if not stats:
+                continue
+            row = {key: group, "method": name, "n": len(stats),
+                   "error_deg": float(np.mean(errors)) if errors else float("nan")}
+            for s in STATS:
+                values = np.array([x[s] for x in stats], np.float64)
+                row[s] = float(np.nanmedian(values)) if np.isfinite(values).any() else float("nan")
+            rows.append(row)
+    return rows
+
+
+def diagnosis_markdown(records: list[Mapping], methods: list[str]) -> str:
+    """The diagnosis tables (main-table samples): by category and by joint type."""
+    titles = {"angle_deg": "flow angle", "mean_angle_deg": "mean-flow angle",
+              "magnitude_ratio": "|pred|/|true|", "profile_corr": "profile corr.",
+              "nonrigid": "non-rigidity", "lever_m": "lever (m)"}
+    lines = ["Learned flow against the true flow on the same points (main table; medians over "
+             "samples; angles in deg; the method's mean direction error beside them):", ""]
+    for key in ("category", "joint_type"):
+        rows = group_table(records, methods, key)
+        if not rows:
+            continue
+        lines += [f"| {key} | method | n | direction error | "
+                  + " | ".join(titles[s] for s in STATS) + " |",
+                  "|---|---|---:|---:|" + "---:|" * len(STATS)]
+        for r in rows:
+            lines.append(f"| {r[key]} | {r['method']} | {r['n']} | {r['error_deg']:.2f} | "
+                         + " | ".join(f"{r[s]:.2f}" for s in STATS) + " |")
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,55 @@
+"""The flow diagnosis on flows whose errors are known by construction."""
+
+import numpy as np
+import pytest
+
+from vitacman.eval.flow_diagnosis import STATS, diagnosis_markdown, flow_stats, group_table
+from vitacman.geometry import axis_angle_to_matrix
+
+
+def door(n=400, seed=0):
+    """Points of a 0.6 x 0.8 m door in z=0 hinged on the y axis; its true flow for 0.01 rad."""
+    gen = np.random.default_rng(seed)
+    points = np.c_[gen.uniform(0.02, 0.6, n), gen.uniform(0, 0.8, n), np.zeros(n)]
+    flow = np.cross([0.0, 0.01, 0.0], points)  # omega x r: along -z, growing with x
+    return points, flow
+
+
+def test_a_half_size_rigid_prediction_is_right_but_short():
+    points, truth = door()
+    s = flow_stats(points, 0.5 * truth, truth, points.mean(0))
+    assert s["angle_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert s["mean_angle_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert s["magnitude_ratio"] == pytest.approx(0.5)
+    assert s["profile_corr"] == pytest.approx(1.0)
+    assert s["nonrigid"] < 1e-2  # a scaled small rotation is still (to first order) rigid
+    r = np.sqrt(((points - points.mean(0)) ** 2).sum(1).mean())
+    assert s["lever_m"] == pytest.approx(r)
+
+
+def test_a_turned_flow_and_a_noisy_flow():
+    points, truth = door()
+    turn = axis_angle_to_matrix(np.array([1.0, 0.0, 0.0]), np.radians(30.0))
+    s = flow_stats(points, truth @ turn.T, truth, points.mean(0))
+    assert s["angle_deg"] == pytest.approx(30.0, abs=1e-6)
+    noise = np.random.default_rng(1).normal(0.0, 0.003, truth.shape)
+    noisy = flow_stats(points, truth + noise, truth, points.mean(0))
+    assert noisy["nonrigid"] > 0.3 and noisy["angle_deg"] > 10.0
+    flat = flow_stats(points, np.tile([0.0, 0.0, -0.003], (len(points), 1)), truth,
+                      points.mean(0))
+    assert np.isnan(flat["profile_corr"]) and flat["angle_deg"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_no_moving_point_gives_nan_and_tables_group_samples():
+    points, truth = door(50)
+    assert all(np.isnan(v) for v in flow_stats(points, truth, 0 * truth, points[0]).values())
+    good = flow_stats(points, truth, truth, points.mean(0))
+    records = [{"category": c, "joint_type": "revolute", "flow": {"vitacman": good},
+                "errors": {("centroid", "vitacman"): e}} for c, e in
+               (("door", 2.0), ("door", 4.0), ("oven", 8.0))]
+    rows = group_table(records, ["vitacman"], "category")
+    assert [(r["category"], r["n"], r["error_deg"]) for r in rows] == [("door", 2, 3.0),
+                                                                       ("oven", 1, 8.0)]
+    assert set(STATS) <= set(rows[0])
+    table = diagnosis_markdown(records, ["vitacman"])
+    assert "| door | vitacman | 2 | 3.00 |" in table and "| revolute | vitacman | 3 |" in table
