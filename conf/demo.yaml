@@ -34,7 +34,12 @@ demo:
       no_normal: direction_estimator_no_normal
     overrides: []
   direction:                   # vitacman-eval eval=direction
-    overrides: []
+    overrides: [eval.diagnose_flow=true]
+  partnet:                     # real PartNet-Mobility objects scored with the same nets (an
+    # extra table; no stage where the folder is absent)
+    dir: ${oc.env:VITACMAN_PARTNET_DIR,${paths.root_dir}/../shared/assets/partnet_mobility}
+    dataset_overrides: [dataset=small, dataset.views_per_object=20, dataset.n_shards=1]
+    overrides: [eval.diagnose_flow=true]
   rollout:                     # vitacman-eval eval=rollout: every method's direction, Tac-Man and
     overrides:                 # open loop, plus the true direction rotated by 30 and 60 deg
       - eval.max_parts=3

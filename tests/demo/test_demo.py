@@ -2,6 +2,7 @@
 and file, and a second run reuses every stage."""
 
 import re
+from pathlib import Path
 
 import pytest
 
@@ -16,9 +17,11 @@ SECTIONS = ("## Stages", "## Dataset", "## Training", "## Settings chosen on the
 
 def test_every_stage_runs_and_the_report_has_every_section(tiny_demo):
     cfg, result = tiny_demo
+    partnet = Path(cfg.demo.partnet.dir).is_dir()  # ../shared's real object, where present
     assert [r.name for r in result.records] == [
         "assets", "dataset", "train_flownet", "train_flownet_no_normal", "train_flowbot3d",
-        "select_vitacman", "select_no_normal", "direction", "rollout"]
+        "select_vitacman", "select_no_normal", "direction", "rollout",
+        *(["partnet_assets", "partnet_dataset", "partnet_direction"] if partnet else [])]
     assert not any(r.reused for r in result.records)
     assert all(r.seconds > 0 and (r.folder / "stage.json").is_file() for r in result.records)
     report = result.report_md.read_text()
@@ -35,6 +38,8 @@ def test_every_stage_runs_and_the_report_has_every_section(tiny_demo):
     assert page.count("base64,") == len(images) and 'base64,"' not in page
     assert "| flownet | 1 |" in report  # one epoch, read back from the CSV logger
     assert "Ordering shown (main table, mean deg):" in report
+    assert "Learned flow against the true flow" in report  # eval.diagnose_flow=true
+    assert ("## Direction estimation on real PartNet-Mobility objects" in report) == partnet
 
 
 def test_the_direction_stage_takes_the_settings_chosen_on_val(tiny_demo):

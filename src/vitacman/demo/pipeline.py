@@ -9,13 +9,15 @@ Stages (folders under `demo.root`, each a cached `Stage`):
   direction              the direction table on the held-out categories: five methods,
                          paired one-sided tests, violin plot
   rollout                tactile rollouts from each method's direction, Tac-Man and open loop
+  partnet_*              where `demo.partnet.dir` holds PartNet-Mobility objects: their index,
+                         their rendered views and the direction table of the same nets on them
 then `report.md` / `report.html` in `demo.root`.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -94,7 +96,37 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
          *method_overrides, *chosen, *_listed(demo["rollout"]["overrides"])),
         ("results.json", "table.md"), after=("assets", *trained, *studies),
         title="Tactile rollouts"))
-    return stages
+    return stages + partnet_stages(demo, seed, [*method_overrides, *chosen],
+                                   (*trained, *studies))
+
+
+def partnet_stages(demo: Mapping, seed: int, method_overrides: Sequence[str],
+                   after: Sequence[str]) -> list[Stage]:
+    """The real objects of `demo.partnet.dir` (when it is a folder): index, views, and the
+    direction table on all of their views (their categories may be training ones: the nets
+    never saw these objects)."""
+    partnet = demo.get("partnet") or {}
+    folder = partnet.get("dir")
+    if not folder or not Path(folder).is_dir():
+        return []
+    root = Path(demo["root"])
+    return [
+        Stage("partnet_assets", "assets",
+              (f"seed={seed}", "assets.source=partnet_mobility", f"assets.partnet_dir={folder}",
+               f"assets.output_dir={root / 'partnet_assets'}"),
+              ("index.json",), title="PartNet-Mobility objects"),
+        Stage("partnet_dataset", "build",
+              (f"seed={seed}", f"assets.index={root / 'partnet_assets' / 'index.json'}",
+               f"dataset.root={root / 'partnet_dataset'}",
+               *_listed(partnet.get("dataset_overrides"))),
+              ("manifest.json",), after=("partnet_assets",), title="PartNet-Mobility views"),
+        Stage("partnet_direction", "eval",
+              (f"seed={seed}", "eval=direction", "eval.split=null",
+               f"eval.dataset={root / 'partnet_dataset' / 'manifest.json'}", *method_overrides,
+               *_listed(partnet.get("overrides"))),
+              ("results.json", "table.md"), after=("partnet_dataset", *after),
+              title="Direction estimation on PartNet-Mobility objects"),
+    ]
 
 
 @dataclass

@@ -123,6 +123,9 @@ def _direction_section(record: StageRecord, root: Path) -> list[str]:
     lines = [ordering_line(results), "", (record.folder / "table.md").read_text().strip(), "",
              "The paper's figures on its held-out PartNet-Mobility categories (mean ± std, "
              "deg): " + ", ".join(f"{m} {v}" for m, v in PAPER_DIRECTION.items()) + "."]
+    diagnosis = record.folder / "flow_diagnosis.md"
+    if diagnosis.is_file():
+        lines += ["", diagnosis.read_text().strip()]
     return lines + [""] + _images(record.folder, root)
 
 
@@ -156,6 +159,9 @@ def report_markdown(root: Path, records: Sequence[StageRecord], demo: Mapping) -
                   *_direction_section(by_name["direction"], root)]
     if "rollout" in by_name:
         lines += ["", "## Tactile rollouts", "", *_rollout_section(by_name["rollout"], root)]
+    if "partnet_direction" in by_name:
+        lines += ["", "## Direction estimation on real PartNet-Mobility objects", "",
+                  *_direction_section(by_name["partnet_direction"], root)]
     lines += ["", "## Configuration", "", "```yaml",
               OmegaConf.to_yaml({"demo": dict(demo)}).strip(), "```", ""]
     return "\n".join(lines)
