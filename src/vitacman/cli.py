@@ -161,12 +161,21 @@ def infer(cfg: DictConfig) -> None:
 def demo(cfg: DictConfig) -> None:
     """Run the whole pipeline on the built-in default and write a report."""
     _check_types("vitacman-demo", cfg)
+    import shutil
+
+    from hydra.core.hydra_config import HydraConfig
+
     from vitacman.demo import StageFailed, run_demo
 
     try:
         result = run_demo(cfg)
     except (StageFailed, ValueError) as err:
         _fail("vitacman-demo", err)
+    direction = result.root / "direction"
+    job_dir = Path(HydraConfig.get().runtime.output_dir)
+    for name in ("results.json", "per_sample.csv"):  # for the seeds' aggregate (-m seed=...)
+        if (direction / name).is_file() and job_dir.resolve() != direction.resolve():
+            shutil.copyfile(direction / name, job_dir / name)
     reused = sum(r.reused for r in result.records)
     print(f"vitacman-demo: done in {result.seconds / 60:.1f} min ({reused} of "
           f"{len(result.records)} stages reused)")

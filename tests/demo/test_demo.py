@@ -68,3 +68,25 @@ def test_a_second_run_reuses_every_stage(tiny_demo):
     assert all(r.reused for r in again.records)
     assert [r.key for r in again.records] == [r.key for r in first.records]
     assert again.report_md.read_text() != ""
+
+
+def test_the_cli_reuses_every_stage_and_keeps_the_results_for_a_seed_aggregate(tiny_demo,
+                                                                                tmp_path):
+    """`vitacman-demo` with the same options reuses every stage and copies the direction
+    stage's results into its job folder (what the aggregate over `-m seed=...` reads)."""
+    import json
+    import subprocess
+    import sys
+
+    from tests.conftest import TINY_DEMO
+
+    cfg, result = tiny_demo
+    args = [f"demo.root={result.root}", *(f"{k}={json.dumps(v)}" for k, v in TINY_DEMO.items())]
+    done = subprocess.run([str(Path(sys.executable).parent / "vitacman-demo"), *args,
+                           f"hydra.run.dir={tmp_path}"], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    n = len(result.records)
+    assert f"({n} of {n} stages reused)" in done.stdout
+    for name in ("results.json", "per_sample.csv"):
+        assert (tmp_path / name).read_bytes() == (result.root / "direction" / name).read_bytes()

@@ -142,6 +142,11 @@ def test_seed_multirun_is_aggregated(test_split, tmp_path):
     means = [r["grasps"]["centroid"]["methods"]["oracle"]["mean_deg"] for r in runs]
     assert oracle["runs"] == 2 and oracle["mean_of_means"] == pytest.approx(np.mean(means))
     assert "oracle" in (sweep / "aggregate.md").read_text()
+    # paired tests over both runs' samples: as many pairs as the two runs' own tests together
+    pooled = agg["pooled_pairs"]["oracle_vs_normal_only"]
+    per_run = [r["grasps"]["centroid"]["pairs"]["oracle_vs_normal_only"]["n"] for r in runs]
+    assert pooled["n"] == sum(per_run) > 0 and pooled["p_t"] is not None
+    assert "| oracle_vs_normal_only |" in (sweep / "aggregate.md").read_text()
 
 
 def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):

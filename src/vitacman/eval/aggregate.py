@@ -1,10 +1,12 @@
 """Aggregate a multirun's direction results over seeds: mean and spread of each method's mean.
 
 Installed as a Hydra callback (conf/hydra/default.yaml): after `vitacman-eval -m seed=0,1,2`
-it writes `aggregate.json` and `aggregate.md` into the sweep directory. A study (the Optuna
-sweeper, `hparams_search=...`) gets `study.json` / `study.md` instead: its trials are settings,
-not seeds (`vitacman.eval.selection`). Sweeps of other tasks have no results.json and are left
-alone.
+(or `vitacman-demo -m ... seed=0,1,2`, whose jobs copy their direction stage's results.json and
+per_sample.csv into their job folders) it writes `aggregate.json` and `aggregate.md` into the
+sweep directory: each method's mean over runs, and paired tests over all runs' samples. A
+study (the Optuna sweeper, `hparams_search=...`) gets `study.json` / `study.md` instead: its
+trials are settings, not seeds (`vitacman.eval.selection`). Sweeps of other tasks have no
+results.json and are left alone.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
+from vitacman.eval.stats import paired_test
 
 
 def aggregate_runs(result_files: list[Path]) -> dict:
@@ -39,14 +42,61 @@ def aggregate_runs(result_files: list[Path]) -> dict:
     }
 
 
+def pooled_pairs(per_sample_files: list[Path], reference: str, grasp: str = "centroid"
+                 ) -> dict[str, dict]:
+    """One-sided paired tests of `reference` against every other method over the main-table
+    samples of all runs together (seeds draw different objects: the samples are independent),
+    from their per_sample.csv files; pairs where both methods gave a direction."""
+    import csv
+
+    rows = []
+    for path in per_sample_files:
+        with open(path, newline="") as f:
+            rows += [r for r in csv.DictReader(f) if r["set"] == "main"]
+    if not rows:
+        return {}
+    prefix = f"{grasp}:"
+    methods = [c.removeprefix(prefix) for c in rows[0] if c.startswith(prefix)]
+    if reference not in methods:
+        return {}
+
+    def number(text: str) -> float | None:
+        try:
+            return float(text)
+        except ValueError:
+            return None  # "failed: ..." or empty
+
+    out = {}
+    for name in methods:
+        if name == reference:
+            continue
+        pairs = [(number(r[prefix + reference]), number(r[prefix + name])) for r in rows]
+        pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
+        ours, theirs = np.array(pairs).reshape(-1, 2).T
+        out[f"{reference}_vs_{name}"] = paired_test(ours, theirs)
+    return out
+
+
 def aggregate_markdown(agg: dict) -> str:
     lines = []
+    pooled = agg.pop("pooled_pairs", None)
     for grasp, methods in agg.items():
         lines += [f"### Mean direction error over runs, {grasp} grasp point (deg)", "",
                   "| method | runs | mean of means ± std | min | max |", "|---|---|---|---|---|"]
         for name, a in methods.items():
             lines.append(f"| {name} | {a['runs']} | {a['mean_of_means']:.2f} ± "
                          f"{a['std_of_means']:.2f} | {a['min']:.2f} | {a['max']:.2f} |")
+        lines.append("")
+    if pooled:
+        lines += ["### Paired tests over every run's main-table samples together, centroid "
+                  "grasp point (one-sided)", "",
+                  "| pair | n | mean diff (deg) | p (t) | p (Wilcoxon) |", "|---|---|---|---|---|"]
+        for pair, test in pooled.items():
+            if test["p_t"] is None:
+                lines.append(f"| {pair} | {test['n']} | – | – | – |")
+                continue
+            lines.append(f"| {pair} | {test['n']} | {test['mean_diff_deg']:.2f} | "
+                         f"{test['p_t']:.2g} | {test['p_wilcoxon']:.2g} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -79,6 +129,11 @@ class AggregateSeeds(Callback):
             write_study(sweep)
             return
         agg = aggregate_runs(files)
+        reference = json.loads(files[0].read_text()).get("reference")
+        csvs = [f.parent / "per_sample.csv" for f in files
+                if (f.parent / "per_sample.csv").is_file()]
+        if reference and len(csvs) == len(files):
+            agg["pooled_pairs"] = pooled_pairs(csvs, reference)
         write_json_atomic(sweep / "aggregate.json", agg)
-        write_bytes_atomic(sweep / "aggregate.md", aggregate_markdown(agg).encode())
+        write_bytes_atomic(sweep / "aggregate.md", aggregate_markdown(dict(agg)).encode())
         print(f"aggregated {len(files)} runs into {sweep / 'aggregate.md'}")
