@@ -8,7 +8,8 @@ second (forward + backward + AdamW on batches of `--batch` clouds, 8192 points e
 `--points`), and the ratios published/tiny; plus the vectorised ball query against a
 brute-force per-centroid loop on the same cloud, and the smoke training step
 (experiment=flownet_smoke: 1024 points, batch 8) with 1 against 2 intra-op threads (wall and
-process CPU seconds), measured in the same run.
+process CPU seconds), measured in the same run, and the share of that step spent in each
+point operation.
 
     python benchmarks/bench_flownet.py [--points 8192] [--batch 4] [--threads N]
 """
@@ -86,6 +87,40 @@ def smoke_step_seconds(threads: int, repeats: int) -> tuple[float, float]:
         cpus.append(time.process_time() - c)
     torch.set_num_threads(before)
     return statistics.median(walls), statistics.median(cpus)
+
+
+def point_op_share(repeats: int) -> dict[str, float]:
+    """Share of the smoke training step's wall time (1 thread) spent in each point operation
+    (farthest point sampling, ball query, 3-NN interpolation), timed by wrapping them."""
+    import vitacman.models.pointnet2 as pn
+
+    spent = {"farthest_point_sample": 0.0, "ball_query": 0.0, "three_interpolate": 0.0}
+    originals = {name: getattr(pn, name) for name in spent}
+
+    def wrapped(name):
+        def call(*args, **kwargs):
+            t = time.perf_counter()
+            out = originals[name](*args, **kwargs)
+            spent[name] += time.perf_counter() - t
+            return out
+        return call
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    step = training_step("tiny", 1024, 8)
+    step()
+    try:
+        for name in spent:
+            setattr(pn, name, wrapped(name))
+        start = time.perf_counter()
+        for _ in range(repeats):
+            step()
+        total = time.perf_counter() - start
+    finally:
+        for name, fn in originals.items():
+            setattr(pn, name, fn)
+        torch.set_num_threads(before)
+    return {name: t / total for name, t in spent.items()}
 
 
 class _MallInfo2(ctypes.Structure):
@@ -179,6 +214,12 @@ def main() -> None:
     print(f"  smoke training step (1024 points, batch 8): 1 thread {w1:.3f} s wall "
           f"({c1:.3f} s CPU), 2 threads {w2:.3f} s wall ({c2:.3f} s CPU): "
           f"2 threads x{w1 / w2:.2f} the speed of 1, x{c2 / c1:.2f} the CPU")
+    share = point_op_share(args.repeats)
+    print("  smoke training step, 1 thread, share of wall time: "
+          + ", ".join(f"{name} {100 * v:.0f}%" for name, v in share.items())
+          + f"; all point operations {100 * sum(share.values()):.0f}%, the rest (shared MLPs, "
+          "batch norm, backward) "
+          f"{100 * (1 - sum(share.values())):.0f}%")
 
 
 if __name__ == "__main__":
