@@ -69,12 +69,12 @@ TINY_DEMO = {
 }
 
 
-def tiny_demo_config(root):
+def tiny_demo_config(root, overrides=()):
     from omegaconf import OmegaConf
 
     from vitacman.config import compose
 
-    cfg = compose("demo", [f"demo.root={root}"])
+    cfg = compose("demo", [*overrides, f"demo.root={root}"])
     for key, value in TINY_DEMO.items():
         OmegaConf.update(cfg, key, value, merge=False)
     return cfg

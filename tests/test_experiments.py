@@ -37,6 +37,7 @@ EXPERIMENTS = {
     "detector_paper": ("train", DETECTOR),
     "table_direction": ("eval", ["eval.progress=false"]),
     "table_direction_paper": ("eval", ["eval.progress=false"]),
+    "table_direction_cpu": ("demo", []),  # vitacman-demo's chain, shrunk to the tiny demo's
     "realtime_direction": ("eval", ["eval.progress=false"]),
     "table_detector_paper": ("eval", ["eval.device=cpu", "eval.batch_size=2",
                                       "eval.progress=false", "eval.grid_images=2"]),
@@ -85,6 +86,15 @@ def test_experiment_runs_shrunk(name, tiny_demo, detector_checkpoint, tmp_path):
                  *_data_overrides(name, primary, demo, tmp_path)]
     if name == "table_detector_paper":
         overrides.append(f"eval.checkpoint={detector_checkpoint.best}")
+    if primary == "demo":  # the tiny demo's sizes: every stage of its run is reused
+        from tests.conftest import tiny_demo_config
+        from vitacman.demo import run_demo
+
+        cfg = tiny_demo_config(demo.root, [f"experiment={name}"])
+        assert cfg.task_name == name
+        again = run_demo(cfg, log=lambda line: None)
+        assert all(r.reused for r in again.records) and again.report_md.is_file()
+        return
     cfg = compose(primary, overrides)
     if primary == "train":
         result = detector_checkpoint if name == "detector_smoke" else run_training(cfg)

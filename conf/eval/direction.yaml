@@ -28,6 +28,9 @@ protocol:
   pairing_min_ratio: 0.8  # share of the handle on its part's mask (perception's pairing rule)
   max_view_angle_deg: 75.0  # opening direction at the centroid vs. the direction to the camera
 progress: true
+max_points: null          # each view cut to at most this many points (seeded) before scoring;
+                          # null: all of them (the dataset's dataset.max_points)
+only_main: false          # true: score the main table's samples only (studies: the objective)
 diagnose_flow: false      # true: flow_diagnosis.md, the learned flows against the true flow
 # Hyperparameters chosen on the val split (vitacman.eval.selection, conf/hparams_search/):
 objective: null           # a method: vitacman-eval returns its main-table mean (the study's

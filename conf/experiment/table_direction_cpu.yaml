@@ -17,3 +17,11 @@ demo:
     overrides: [dataset=small, dataset.views_per_object=20]
   train:
     overrides: [trainer.max_time=00:00:15:00, trainer.max_epochs=400]
+  # every view scored on 4096 of its points (seeded; the same for every method): the test
+  # split's 800 views at 16384 points would take hours of network passes and local fits
+  select:
+    overrides: [eval.max_points=4096, eval.progress=false]
+  direction:
+    overrides: [eval.diagnose_flow=true, eval.max_points=4096]
+  partnet:
+    overrides: [eval.diagnose_flow=true, eval.max_points=4096]

@@ -16,6 +16,7 @@ defaults:
 task_name: hparams_search
 eval:
   split: val               # never test: eval.hparams_from refuses a study run on another split
+  only_main: true          # the objective reads the main table alone
   objective: no_normal
   methods:                 # the searched method and Normal-only (cheap, for context) run
     flowbot3d: null

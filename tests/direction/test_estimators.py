@@ -95,6 +95,26 @@ def test_subsampling_is_seeded(rng):
     assert samples.R.shape == (50, 3, 3) and len(np.unique(samples.centres)) == 50
 
 
+@pytest.mark.parametrize("estimator", [VitacmanEstimator(k=32), NormalOnlyEstimator(),
+                                       FlowBot3DEstimator()], ids=lambda e: e.name)
+def test_several_grasp_points_at_once_equal_one_at_a_time(rng, estimator):
+    """estimate_many shares the local fits between grasp points; the results are those of
+    separate calls, including an invalid one (a grasp point on the rotation axis)."""
+    points, normals, movable, holdable = door_scene(rng)
+    axis, origin = np.array([0.0, 1.0, 0.0]), np.array([-0.25, 0.0, 1.2])
+    T = joint_transform("revolute", axis, origin, 0.05)
+    flow = np.where(movable[:, None], apply_transform(T, points) - points, 0.0)
+    flow = flow + rng.normal(0, 5e-4, flow.shape) * movable[:, None]
+    grasps = [points[holdable].mean(0), points[movable].mean(0), origin]
+    together = estimator.estimate_many(points, normals, movable, flow, grasps)
+    for g, (direction, info) in zip(grasps, together, strict=True):
+        alone = estimator.estimate(points, normals, movable, flow, g)
+        np.testing.assert_array_equal(direction, alone.direction)
+        assert info["valid"] == alone.info["valid"] and info["reason"] == alone.info["reason"]
+    if estimator.name == "vitacman":
+        assert [info["valid"] for _, info in together] == [True, True, False]
+
+
 def test_normal_only_is_the_frechet_mean_of_the_normals(rng):
     points, normals, movable, _ = door_scene(rng)
     tilted = normals.copy()

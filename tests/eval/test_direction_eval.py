@@ -181,3 +181,28 @@ def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):
     with pytest.raises(ValueError, match="flowbot3d"):
         build_methods(cfg)
 
+
+
+def test_views_cut_to_max_points_and_main_only_runs(test_split):
+    """`eval.max_points` cuts every view to a seeded subset, the same for every method and
+    run; `eval.only_main` scores the main table's samples only, exactly as a full run does."""
+    view = test_split[0]
+    cut = ev.subsample_view(view, 500, seed=3)
+    assert len(cut["points"]) == len(cut["movable"]) == cut["flows"].shape[1] == 500
+    keep = np.flatnonzero(np.isin(view["points"][:, 0], cut["points"][:, 0]))
+    np.testing.assert_array_equal(cut["flows"], view["flows"][:, keep])
+    np.testing.assert_array_equal(ev.subsample_view(view, 500, seed=3)["points"], cut["points"])
+    assert ev.subsample_view(view, 10**6, seed=3) is view
+    oracle = Method("oracle", OracleEstimator(max_samples=200), ground_truth_flow, "ground_truth")
+    strict = Protocol(min_handle_pixels=1, max_view_angle_deg=30.0)  # some views excluded
+    full, _ = ev.run_methods(test_split, [oracle], strict, progress=False, max_points=1500)
+    main, _ = ev.run_methods(test_split, [oracle], strict, progress=False, max_points=1500,
+                             only_main=True)
+    assert [r["set"] for r in full] == [r["set"] for r in main]
+    assert any(r["set"] == MAIN for r in full) and any(r["set"] != MAIN for r in full)
+    for a, b in zip(full, main, strict=True):
+        assert a["n_points"] <= 1500
+        if a["set"] == MAIN:
+            assert a["errors"] == b["errors"] and a["failures"] == b["failures"]
+        else:
+            assert not b["errors"] and not b["failures"]

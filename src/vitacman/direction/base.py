@@ -97,3 +97,9 @@ class DirectionEstimator(ABC):
     @abstractmethod
     def estimate(self, points, normals, movable_mask, flow, grasp_point) -> DirectionEstimate:
         """Interaction direction at grasp_point for one movable part."""
+
+    def estimate_many(self, points, normals, movable_mask, flow, grasp_points
+                      ) -> list[DirectionEstimate]:
+        """The directions at several grasp points (G, 3) of one part; estimators whose work
+        does not depend on the grasp point do it once."""
+        return [self.estimate(points, normals, movable_mask, flow, g) for g in grasp_points]

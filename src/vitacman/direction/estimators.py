@@ -47,17 +47,29 @@ class VitacmanEstimator(DirectionEstimator):
         self.min_flow = min_flow
 
     def estimate(self, points, normals, movable_mask, flow, grasp_point) -> DirectionEstimate:
-        region = movable_region(points, normals, movable_mask, flow, grasp_point,
+        return self.estimate_many(points, normals, movable_mask, flow, [grasp_point])[0]
+
+    def estimate_many(self, points, normals, movable_mask, flow, grasp_points
+                      ) -> list[DirectionEstimate]:
+        """The local fits are made once; each grasp point gets its directions and vMF fit."""
+        grasps = [movable_region(points, None, movable_mask, None, g, need_normals=False,
+                                 need_flow=False).grasp_point for g in grasp_points]
+        region = movable_region(points, normals, movable_mask, flow, grasps[0],
                                 need_normals=False, need_flow=True)
         n = len(region.points)
         if n < 3:
-            return invalid(f"the movable part has {n} point(s); a rigid fit needs >= 3",
-                           n_points=n)
+            return [invalid(f"the movable part has {n} point(s); a rigid fit needs >= 3",
+                            n_points=n)] * len(grasps)
         if np.linalg.norm(region.flow, axis=1).max() < self.min_flow:
-            return invalid("the flow is zero on the movable part: no motion to fit", n_points=n)
+            return [invalid("the flow is zero on the movable part: no motion to fit",
+                            n_points=n)] * len(grasps)
         samples = local_transform_samples(region.points, region.flow, self.k, self.max_samples,
                                           np.random.default_rng(self.seed))
-        dirs, moves = direction_at_point(samples.R, samples.t, region.grasp_point)
+        return [self._at(samples, g, n) for g in grasps]
+
+    def _at(self, samples, grasp_point: np.ndarray, n: int) -> DirectionEstimate:
+        """The estimate at one grasp point (3,) from the part's transform samples."""
+        dirs, moves = direction_at_point(samples.R, samples.t, grasp_point)
         ok = samples.valid & moves
         stats = {"n_points": n, "n_samples": len(ok), "n_valid": int(ok.sum())}
         if not ok.any():

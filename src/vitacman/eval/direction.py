@@ -45,12 +45,33 @@ VIEW_ANGLE_BINS = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 180.0)
 FRONT_SETS = (MAIN, "no_visible_handle", "grazing_or_back_view")
 
 
-def part_items(dataset: ViewDataset, protocol: Protocol
-               ) -> Iterator[tuple[Mapping, int, dict[int, int]]]:
+#: the per-point fields of a view (first axis N; `flows` is (K, N, 3))
+POINT_FIELDS = ("points", "normals", "movable", "holdable")
+
+
+def subsample_view(view: Mapping, max_points: int, seed: int) -> Mapping:
+    """The view with at most `max_points` of its points (a seeded random subset, in order);
+    images and joints unchanged. Every method then scores the same points."""
+    n = len(view["points"])
+    if n <= max_points:
+        return view
+    keep = np.sort(np.random.default_rng(seed).choice(n, max_points, replace=False))
+    out = dict(view)
+    for name in POINT_FIELDS:
+        out[name] = view[name][keep]
+    out["flows"] = view["flows"][:, keep]
+    return out
+
+
+def part_items(dataset: ViewDataset, protocol: Protocol, max_points: int | None = None,
+               seed: int = 0) -> Iterator[tuple[Mapping, int, dict[int, int]]]:
     """(view, k, the view's paired handle pixels {part: pixels}) for every movable part k with
-    at least one point in the view's cloud."""
+    at least one point in the view's cloud; `max_points`: each view cut to that many points
+    first (`subsample_view`, seeded by `seed` and the view's index)."""
     for i in range(len(dataset)):
         view = dataset[i]
+        if max_points is not None:
+            view = subsample_view(view, max_points, seed * 1_000_003 + i)
         handles = paired_handle_pixels(view["movable_image"], view["holdable_image"],
                                        protocol.min_handle_pixels, protocol.pairing_min_ratio)
         for k in range(1, len(view["joint_type"]) + 1):
@@ -77,15 +98,19 @@ def truth_at(view: Mapping, k: int, g: np.ndarray) -> np.ndarray:
 
 
 def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol | None = None,
-                progress: bool = True, diagnose_flow: bool = False
+                progress: bool = True, diagnose_flow: bool = False, only_main: bool = False,
+                max_points: int | None = None, seed: int = 0
                 ) -> tuple[list[dict], dict[str, float]]:
     """Per (view, part) records with the protocol's attributes (semantic class, points, handle
     pixels, view angle at the centroid, `set`: "main" or the exclusion reason) and, for each
     grasp and method, the error or the failure reason; and the seconds each method spent.
-    `diagnose_flow`: also `flow`: {network method: `flow_stats` against the true flow}."""
+    `diagnose_flow`: also `flow`: {network method: `flow_stats` against the true flow};
+    `only_main`: estimate on the main table's samples only (the others are listed, not scored:
+    a study's objective reads the main table alone); `max_points`: see `part_items`."""
     protocol = protocol or Protocol()
     records, seconds = [], {m.name: 0.0 for m in methods}
-    for view, k, handles in tqdm(part_items(dataset, protocol), desc="direction eval",
+    for view, k, handles in tqdm(part_items(dataset, protocol, max_points, seed),
+                                 desc="direction eval",
                                  unit="part", disable=not progress):
         movable = view["movable"] == k
         semantic = semantic_labels(view["part_semantic"])[k - 1]
@@ -98,6 +123,9 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                   "handle_pixels": handles.get(k, 0), "view_angle_deg": angle,
                   "set": protocol.reason(semantic, n_points, k in handles, angle) or MAIN,
                   "errors": {}, "failures": {}, "flow": {}}
+        if only_main and record["set"] != MAIN:
+            records.append(record)
+            continue
         flows = {}
         for method in methods:  # a part's flow does not depend on the grasp point
             start = time.perf_counter()
@@ -107,27 +135,33 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                 record["flow"][method.name] = flow_stats(
                     view["points"][movable], flows[method.name][movable],
                     view["flows"][k - 1][movable], centroid)
+        targets = {}  # grasp -> (grasp point, the true direction there)
         for grasp in GRASPS:
             g = grasp_point(view, k, grasp)
             if g is None:
                 continue
             truth = truth_at(view, k, g)
-            if not np.any(truth):
-                continue  # g on the rotation axis: no direction to compare with
-            for method in methods:
-                start = time.perf_counter()
-                try:
-                    direction, info = method.estimator.estimate(
-                        view["points"], view["normals"], movable, flows[method.name], g)
-                    reason = "" if info["valid"] else info["reason"]
-                except ValueError as err:
-                    direction, reason = None, f"bad input: {err}"
-                seconds[method.name] += time.perf_counter() - start
-                key = (grasp, method.name)
+            if np.any(truth):  # else g is on the rotation axis: no direction to compare with
+                targets[grasp] = (g, truth)
+        if not targets:
+            records.append(record)
+            continue
+        for method in methods:
+            start = time.perf_counter()
+            try:
+                estimates = method.estimator.estimate_many(
+                    view["points"], view["normals"], movable, flows[method.name],
+                    [g for g, _ in targets.values()])
+                outcomes = [("" if info["valid"] else info["reason"], d) for d, info in estimates]
+            except ValueError as err:
+                outcomes = [(f"bad input: {err}", None)] * len(targets)
+            seconds[method.name] += time.perf_counter() - start
+            for (grasp, (_, truth)), (reason, direction) in zip(targets.items(), outcomes,
+                                                                 strict=True):
                 if reason:
-                    record["failures"][key] = reason
+                    record["failures"][(grasp, method.name)] = reason
                 else:
-                    record["errors"][key] = angle_deg(direction, truth)
+                    record["errors"][(grasp, method.name)] = angle_deg(direction, truth)
         records.append(record)
     return records, seconds
 
@@ -377,7 +411,9 @@ def run_eval(cfg, out_dir: Path) -> str:
     names = [m.name for m in methods]
     reference = cfg.eval.reference if cfg.eval.reference in names else None
     records, seconds = run_methods(dataset, methods, protocol, bool(cfg.eval.progress),
-                                   bool(cfg.eval.get("diagnose_flow", False)))
+                                   bool(cfg.eval.get("diagnose_flow", False)),
+                                   bool(cfg.eval.get("only_main", False)),
+                                   cfg.eval.get("max_points"), int(cfg.seed))
     results = {**analyse(records, names, reference, protocol), "seconds": seconds,
                "parts": len(records),
                "hparams": selected_params(list(cfg.eval.get("hparams_from") or []))}

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-# (checkpoint, its mtime, model, num_points, seed) -> {(sample_id, part): flow}: the
+# (checkpoint, its mtime, model, num_points, seed) -> {(sample_id, part, points): flow}: the
 # predictions of `memoize=True` predictors, shared by every predictor of the same net in this
 # process (the trials of a study score the same views with the same net)
 _MEMO: dict[tuple, dict[tuple[str, int], np.ndarray]] = {}
@@ -21,7 +21,7 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     The view's points are dealt at random (seeded) into chunks of `num_points` (the training
     density; the last chunk is topped up by repetition), predicted as one batch, and put back:
     every point gets the flow the network predicts for it in a cloud like the ones it saw.
-    `memoize`: keep each (view `sample_id`, part) prediction in memory for later predictors of
+    `memoize`: keep each (view `sample_id`, part, number of points) prediction in memory for later predictors of
     the same checkpoint and settings (a study's trials); the prediction is deterministic.
     """
     import torch
@@ -38,7 +38,7 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     def predict(view: Mapping, k: int) -> np.ndarray:
         if memo is None:
             return _predict(view, k)
-        key = (str(view["sample_id"]), k)
+        key = (str(view["sample_id"]), k, len(view["points"]))
         if key not in memo:
             memo[key] = _predict(view, k)
         return memo[key]
