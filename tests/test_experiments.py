@@ -88,6 +88,7 @@ def test_experiment_runs_shrunk(name, tiny_demo, detector_checkpoint, tmp_path):
         overrides.append(f"eval.checkpoint={detector_checkpoint.best}")
     if primary == "demo":  # the tiny demo's sizes: every stage of its run is reused
         from tests.conftest import tiny_demo_config
+
         from vitacman.demo import run_demo
 
         cfg = tiny_demo_config(demo.root, [f"experiment={name}"])

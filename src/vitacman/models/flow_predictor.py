@@ -21,8 +21,9 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     The view's points are dealt at random (seeded) into chunks of `num_points` (the training
     density; the last chunk is topped up by repetition), predicted as one batch, and put back:
     every point gets the flow the network predicts for it in a cloud like the ones it saw.
-    `memoize`: keep each (view `sample_id`, part, number of points) prediction in memory for later predictors of
-    the same checkpoint and settings (a study's trials); the prediction is deterministic.
+    `memoize`: keep each (view `sample_id`, part, number of points) prediction in memory for
+    later predictors of the same checkpoint and settings (a study's trials); the prediction is
+    deterministic.
     """
     import torch
 
