@@ -15,8 +15,10 @@ defaults:
   - _self_
   - experiment: null
   - debug: null            # debug=fdr|overfit|limit|profiler|default (conf/debug/)
+  - hparams_search: null   # hparams_search=flownet: an Optuna study of the training (-m)
 
 task_name: train
+optimized_metric: null     # a logged metric vitacman-train returns (a study's objective)
 seed: 0
 ckpt_path: null            # a Lightning checkpoint (last.ckpt) to resume from
 init_from: null            # a checkpoint whose network weights start a new run (fresh optimizer,

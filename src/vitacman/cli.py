@@ -107,6 +107,14 @@ def train(cfg: DictConfig) -> None:
     print(f"vitacman-train: {cfg.model.name} trained; best checkpoint {result.best}{score}")
     print(f"  last (resume with ckpt_path=...): {result.last}")
     print(f"  weights: {result.weights}; config: {result.checkpoint_dir / 'config.yaml'}")
+    metric = cfg.get("optimized_metric")  # a study's objective (hparams_search=flownet)
+    if metric:
+        if metric not in (result.metrics or {}):
+            _fail("vitacman-train", ValueError(
+                f"optimized_metric={metric} was not logged; logged: "
+                f"{', '.join(sorted(result.metrics or {}))}"))
+        return result.metrics[metric]
+    return None
 
 
 # eval=<name> -> the module whose `run_eval(cfg, out_dir) -> str` (a printable summary) runs it

@@ -259,3 +259,30 @@ def test_debug_configs_run(synthetic_dataset, tmp_path, debug):
     state = torch.load(result.last, map_location="cpu", weights_only=True)
     steps = {"fdr": 1, "limit": 3 * 2, "overfit": 20 * 3}[debug]
     assert state["global_step"] == steps
+
+
+@pytest.mark.slow
+def test_a_training_study_returns_the_validation_direction_error(synthetic_dataset, tmp_path):
+    """hparams_search=flownet: an Optuna study whose trials are trainings, each returning its
+    val/angle_deg; the sweep folder keeps the winner. A metric never logged is one clear line."""
+    from omegaconf import OmegaConf
+
+    bin_dir = Path(sys.executable).parent
+    args = [a for a in train_overrides(synthetic_dataset, tmp_path, epochs=1)
+            if not a.startswith("paths.run_dir")]
+    sweep = tmp_path / "study"
+    done = subprocess.run([str(bin_dir / "vitacman-train"), "-m", "hparams_search=flownet", *args,
+                           "logger=none", "hydra.sweeper.n_trials=2",
+                           "hydra.sweeper.sampler.n_startup_trials=2",
+                           f"hydra.sweep.dir={sweep}"],
+                          capture_output=True, text=True, timeout=300, env=ONE_THREAD)
+    assert done.returncode == 0, done.stderr[-2000:]
+    best = OmegaConf.load(sweep / "optimization_results.yaml")
+    assert set(best.best_params) == {"model.optim.lr", "model.optim.weight_decay",
+                                     "model.net.dropout"}
+    assert 0.0 <= best.best_value <= 180.0
+    assert len(list(sweep.glob("*/checkpoints/best.ckpt"))) == 2
+    wrong = subprocess.run([str(bin_dir / "vitacman-train"), *args, "logger=none",
+                            "optimized_metric=val/nothing", f"paths.output_dir={tmp_path}"],
+                           capture_output=True, text=True, timeout=300, env=ONE_THREAD)
+    assert wrong.returncode == 1 and "optimized_metric=val/nothing was not logged" in wrong.stderr

@@ -28,6 +28,7 @@ class TrainResult:
     weights: Path
     best_score: float | None
     is_global_zero: bool = True   # False on the other DDP ranks (they report nothing)
+    metrics: dict[str, float] | None = None  # the last logged value of each metric
 
 
 def module_class(kind: str) -> type[pl.LightningModule]:
@@ -131,5 +132,6 @@ def run_training(cfg: DictConfig) -> TrainResult:
         export_weights(cls.load_from_checkpoint(best, map_location="cpu", weights_only=True),
                        weights)
     score = checkpoint.best_model_score
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
     return TrainResult(ckpt_dir, best, Path(checkpoint.last_model_path), weights,
-                       None if score is None else float(score), trainer.is_global_zero)
+                       None if score is None else float(score), trainer.is_global_zero, metrics)
