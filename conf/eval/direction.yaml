@@ -6,6 +6,7 @@ defaults:
   - /method@methods.normal_only: normal_only
   - /method@methods.no_normal: no_normal
   - /method@methods.vitacman: vitacman
+  - /method@methods.vitacman_signed: vitacman_signed   # a variant, beside Ours
   - /method@methods.oracle: oracle
 
 name: direction

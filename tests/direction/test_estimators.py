@@ -203,3 +203,29 @@ def test_method_configs_build_working_estimators(rng, method):
 def test_unknown_estimator_name():
     with pytest.raises(ValueError, match="unknown direction estimator"):
         build_estimator("bogus")
+
+
+def test_the_signed_variant_turns_round_only_against_the_mean_flow(rng):
+    """sign_from_mean_flow: on a rigid door flow nothing changes; on a part turning about its
+    middle plus a small drift, the direction at an edge points against the mean flow (the
+    drift) and the variant turns it round."""
+    points, normals, movable, holdable = door_scene(rng)
+    T = joint_transform("revolute", [0, 1.0, 0], [-0.25, 0, 1.2], 0.05)
+    flow = np.where(movable[:, None], apply_transform(T, points) - points, 0.0)
+    g = points[holdable].mean(0)
+    plain = VitacmanEstimator().estimate(points, normals, movable, flow, g)
+    signed = VitacmanEstimator(sign_from_mean_flow=True).estimate(points, normals, movable,
+                                                                  flow, g)
+    np.testing.assert_array_equal(plain.direction, signed.direction)
+    assert not signed.info["flipped"]
+    centre = points[movable].mean(0)
+    spin = joint_transform("revolute", [0, 1.0, 0], centre, 0.05)
+    flow = np.where(movable[:, None], apply_transform(spin, points) - points, 0.0)
+    flow = flow + movable[:, None] * (-1e-4 * np.sign(plain.direction[2])) * np.array([0, 0, 1.0])
+    edge = points[movable][points[movable][:, 0].argmax()]
+    plain = VitacmanEstimator().estimate(points, normals, movable, flow, edge)
+    signed = VitacmanEstimator(sign_from_mean_flow=True).estimate(points, normals, movable,
+                                                                  flow, edge)
+    assert np.dot(plain.direction, flow[movable].mean(0)) < 0
+    np.testing.assert_allclose(signed.direction, -plain.direction)
+    assert signed.info["flipped"]

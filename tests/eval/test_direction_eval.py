@@ -8,7 +8,12 @@ import pytest
 from omegaconf import OmegaConf
 from scipy import stats
 
-from vitacman.direction import DirectionEstimate, NormalOnlyEstimator, OracleEstimator
+from vitacman.direction import (
+    DirectionEstimate,
+    DirectionEstimator,
+    NormalOnlyEstimator,
+    OracleEstimator,
+)
 from vitacman.eval import direction as ev
 from vitacman.eval.methods import Method, build_methods, ground_truth_flow, no_flow
 from vitacman.eval.protocol import MAIN, Protocol
@@ -37,7 +42,7 @@ def test_statistics_equal_scipy_and_hand_computation():
 LOW_RES = Protocol(min_handle_pixels=1)
 
 
-class Rotated:
+class Rotated(DirectionEstimator):
     """Wraps an estimator and turns its direction by a fixed angle about a perpendicular axis."""
 
     name, flow_source = "rotated", "ground_truth"
@@ -51,7 +56,7 @@ class Rotated:
         return DirectionEstimate(axis_angle_to_matrix(axis, self.angle) @ d, info)
 
 
-class AlwaysFails:
+class AlwaysFails(DirectionEstimator):
     name, flow_source = "fails", None
 
     def estimate(self, points, normals, movable_mask, flow, grasp_point):
@@ -102,7 +107,7 @@ def test_methods_from_config_and_the_cli(test_split, tmp_path):
     cfg = compose("eval")
     methods, skipped = build_methods(OmegaConf.to_container(cfg.eval.methods, resolve=True))
     assert [m.name for m in methods] == ["normal_only", "oracle"]
-    assert set(skipped) == {"flowbot3d", "no_normal", "vitacman"}
+    assert set(skipped) == {"flowbot3d", "no_normal", "vitacman", "vitacman_signed"}
     manifest = Path(test_split.shards[0]).parent.parent / "manifest.json"
     done = subprocess.run([str(Path(sys.executable).parent / "vitacman-eval"),
                            f"eval.dataset={manifest}", "eval.reference=oracle",

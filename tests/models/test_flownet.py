@@ -104,5 +104,9 @@ def test_memoized_predictions_are_shared_by_predictors_of_one_net(tmp_path):
     fresh = network_flow(ckpt, "flownet", 256)(view, 1)
     assert again is first and fresh is not first
     np.testing.assert_array_equal(fresh, first)
+    # without memoize, only the latest prediction of the net is shared
+    assert network_flow(ckpt, "flownet", 256)(view, 1) is fresh
+    network_flow(ckpt, "flownet", 256)(view, 0)
+    assert network_flow(ckpt, "flownet", 256)(view, 1) is not fresh
     other_part = network_flow(ckpt, "flownet", 256, memoize=True)(view, 0)
     assert other_part is not first

@@ -107,8 +107,8 @@ def ordering_line(results: Mapping, alpha: float = 0.01) -> str:
     verdicts = []
     for pair, test in grasp["pairs"].items():
         other = pair.removeprefix(f"{ref}_vs_")
-        if other == "oracle" or test.get("p_t") is None:
-            continue
+        if other not in PAPER_DIRECTION or test.get("p_t") is None:
+            continue  # the oracle and variants of Ours are not baselines
         below = test["p_t"] < alpha
         verdicts.append(f"{ref} {'<' if below else 'not significantly <'} {other} "
                         f"(p = {test['p_t']:.2g})")

@@ -22,8 +22,12 @@ class VitacmanEstimator(DirectionEstimator):
     """Flow -> local Kabsch fits -> directions d_i at the grasp point -> vMF -> d* (Fréchet mean).
 
     k: neighbourhood size of each local fit; max_samples: number of transform samples (None:
-    one per movable point); min_flow: flows shorter than this (metres) count as no motion.
-    info: kappa, n_points, n_samples, n_valid, samples (n_valid, 3) of the directions d_i.
+    one per movable point); min_flow: flows shorter than this (metres) count as no motion;
+    sign_from_mean_flow: a variant, not the paper's rule: d* is turned round when it points
+    against the part's mean flow (the mean of a rigid part's flow is its motion at the
+    centroid, so it is on the side every point of a front moves to).
+    info: kappa, n_points, n_samples, n_valid, samples (n_valid, 3) of the directions d_i,
+    flipped (whether the variant turned d* round).
     """
 
     name = "vitacman"
@@ -37,6 +41,7 @@ class VitacmanEstimator(DirectionEstimator):
         kappa_estimator: str = "stein",
         mean_estimator: str = "frechet",
         min_flow: float = 1e-9,
+        sign_from_mean_flow: bool = False,
     ) -> None:
         if k < 3:
             raise ValueError(f"{self.name}: k must be >= 3 for a rigid fit, got {k}")
@@ -45,6 +50,7 @@ class VitacmanEstimator(DirectionEstimator):
         self.k, self.max_samples, self.seed = k, max_samples, seed
         self.kappa_estimator, self.mean_estimator = kappa_estimator, mean_estimator
         self.min_flow = min_flow
+        self.sign_from_mean_flow = sign_from_mean_flow
 
     def estimate(self, points, normals, movable_mask, flow, grasp_point) -> DirectionEstimate:
         return self.estimate_many(points, normals, movable_mask, flow, [grasp_point])[0]
@@ -65,9 +71,11 @@ class VitacmanEstimator(DirectionEstimator):
                             n_points=n)] * len(grasps)
         samples = local_transform_samples(region.points, region.flow, self.k, self.max_samples,
                                           np.random.default_rng(self.seed))
-        return [self._at(samples, g, n) for g in grasps]
+        mean_flow = region.flow.mean(0)
+        return [self._at(samples, g, n, mean_flow) for g in grasps]
 
-    def _at(self, samples, grasp_point: np.ndarray, n: int) -> DirectionEstimate:
+    def _at(self, samples, grasp_point: np.ndarray, n: int, mean_flow: np.ndarray
+            ) -> DirectionEstimate:
         """The estimate at one grasp point (3,) from the part's transform samples."""
         dirs, moves = direction_at_point(samples.R, samples.t, grasp_point)
         ok = samples.valid & moves
@@ -80,9 +88,11 @@ class VitacmanEstimator(DirectionEstimator):
         if not vmf.valid:
             return invalid("the direction samples have no unique mean (antipodal or balanced)",
                            **stats)
+        flipped = bool(self.sign_from_mean_flow and np.dot(vmf.mu, mean_flow) < 0)
         return DirectionEstimate(
-            vmf.mu, {"valid": True, "reason": "", "kappa": float(vmf.kappa),
-                     "samples": dirs[ok], **stats}
+            -vmf.mu if flipped else vmf.mu,
+            {"valid": True, "reason": "", "kappa": float(vmf.kappa), "samples": dirs[ok],
+             "flipped": flipped, **stats}
         )
 
 

@@ -41,8 +41,8 @@ def no_flow(view: Mapping, k: int) -> None:
     """No flow (Normal-only)."""
     return None
 
-# The paper's column order, then the estimator's own upper bound.
-ORDER = ("flowbot3d", "normal_only", "no_normal", "vitacman", "oracle")
+# The paper's column order, a variant of Ours beside it, then the estimator's own upper bound.
+ORDER = ("flowbot3d", "normal_only", "no_normal", "vitacman", "vitacman_signed", "oracle")
 
 
 def build_method(name: str, cfg: Mapping) -> Method:

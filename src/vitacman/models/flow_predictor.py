@@ -10,8 +10,10 @@ import numpy as np
 
 # (checkpoint, its mtime, model, num_points, seed) -> {(sample_id, part, points): flow}: the
 # predictions of `memoize=True` predictors, shared by every predictor of the same net in this
-# process (the trials of a study score the same views with the same net)
-_MEMO: dict[tuple, dict[tuple[str, int], np.ndarray]] = {}
+# process (the trials of a study score the same views with the same net); `_LAST` keeps only
+# the latest prediction of each net, for methods that share one net on the same part
+_MEMO: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
+_LAST: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
 
 
 def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int = 0,
@@ -23,7 +25,9 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     every point gets the flow the network predicts for it in a cloud like the ones it saw.
     `memoize`: keep each (view `sample_id`, part, number of points) prediction in memory for
     later predictors of the same checkpoint and settings (a study's trials); the prediction is
-    deterministic.
+    deterministic. Without it, predictors of one net still share their latest prediction
+    (two methods on the same net and part run it once). Views without a `sample_id` are
+    never cached.
     """
     import torch
 
@@ -33,14 +37,16 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     if not path.exists():
         raise FileNotFoundError(f"checkpoint {path} does not exist")
     net = load_flow_model(path, expect_name=model)
-    memo = (_MEMO.setdefault((str(path.resolve()), path.stat().st_mtime_ns, model, num_points,
-                              seed), {}) if memoize else None)
+    net_key = (str(path.resolve()), path.stat().st_mtime_ns, model, num_points, seed)
+    memo = _MEMO.setdefault(net_key, {}) if memoize else _LAST.setdefault(net_key, {})
 
     def predict(view: Mapping, k: int) -> np.ndarray:
-        if memo is None:
+        if "sample_id" not in view:  # a view of no dataset (a capture, a rollout's render)
             return _predict(view, k)
         key = (str(view["sample_id"]), k, len(view["points"]))
         if key not in memo:
+            if not memoize:
+                memo.clear()
             memo[key] = _predict(view, k)
         return memo[key]
 
