@@ -37,6 +37,8 @@ def test_statistics_equal_scipy_and_hand_computation():
     assert s["std_deg"] == pytest.approx(ours.std(ddof=1))
     assert s["median_deg"] == pytest.approx(np.median(ours)) and s["under_10_deg"] == 1.0
     assert [stars(x) for x in (1e-5, 5e-4, 5e-3, 0.03, 0.2)] == ["****", "***", "**", "*", "ns"]
+    same = paired_test(ours, ours.copy())  # a variant equal to ours everywhere
+    assert same["p_t"] == same["p_wilcoxon"] == 1.0 and same["mean_diff_deg"] == 0.0
 
 
 LOW_RES = Protocol(min_handle_pixels=1)

@@ -29,6 +29,7 @@ def paired_test(ours: np.ndarray, baseline: np.ndarray, confidence: float = 0.95
 
     t: scipy's ttest_rel(ours, baseline, alternative="less"); Wilcoxon signed-rank, also
     one-sided; the mean difference ours - baseline with its two-sided t confidence interval.
+    Identical errors on every sample give p = 1 (no evidence), not scipy's nan.
     """
     a, b = np.asarray(ours, np.float64), np.asarray(baseline, np.float64)
     if a.shape != b.shape:
@@ -38,6 +39,9 @@ def paired_test(ours: np.ndarray, baseline: np.ndarray, confidence: float = 0.95
         return {"n": n, "t": None, "p_t": None, "p_wilcoxon": None, "mean_diff_deg": None,
                 "ci_low_deg": None, "ci_high_deg": None}
     d = a - b
+    if not d.any():  # identical errors: no evidence that ours is smaller (scipy gives nan)
+        return {"n": int(n), "t": 0.0, "p_t": 1.0, "p_wilcoxon": 1.0, "mean_diff_deg": 0.0,
+                "ci_low_deg": 0.0, "ci_high_deg": 0.0}
     t = stats.ttest_rel(a, b, alternative="less")
     nonzero = d[d != 0]
     p_w = (float(stats.wilcoxon(a, b, alternative="less").pvalue) if nonzero.size else 1.0)
