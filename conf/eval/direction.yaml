@@ -1,4 +1,5 @@
-# The direction table: every method on every (view, movable part) of a split.
+# The direction table: every method on every (view, movable part) of a split. A variant of
+# Ours beside it: vitacman-eval +method@eval.methods.vitacman_signed=vitacman_signed ...
 #   vitacman-eval eval=direction eval.dataset=data/datasets/<name>/manifest.json
 #   vitacman-eval eval.methods.vitacman.checkpoint=outputs/train/.../last.ckpt
 defaults:
@@ -6,7 +7,6 @@ defaults:
   - /method@methods.normal_only: normal_only
   - /method@methods.no_normal: no_normal
   - /method@methods.vitacman: vitacman
-  - /method@methods.vitacman_signed: vitacman_signed   # a variant, beside Ours
   - /method@methods.oracle: oracle
 
 name: direction

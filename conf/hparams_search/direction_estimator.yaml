@@ -23,7 +23,6 @@ eval:
     no_normal: null
     vitacman: {memoize: true}  # the net's predictions are reused by every trial
     oracle: null
-    vitacman_signed: null
 
 hydra:
   sweeper:

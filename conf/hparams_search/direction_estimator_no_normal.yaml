@@ -23,7 +23,6 @@ eval:
     vitacman: null
     no_normal: {memoize: true}  # the net's predictions are reused by every trial
     oracle: null
-    vitacman_signed: null
 
 hydra:
   sweeper:

@@ -109,7 +109,7 @@ def test_methods_from_config_and_the_cli(test_split, tmp_path):
     cfg = compose("eval")
     methods, skipped = build_methods(OmegaConf.to_container(cfg.eval.methods, resolve=True))
     assert [m.name for m in methods] == ["normal_only", "oracle"]
-    assert set(skipped) == {"flowbot3d", "no_normal", "vitacman", "vitacman_signed"}
+    assert set(skipped) == {"flowbot3d", "no_normal", "vitacman"}
     manifest = Path(test_split.shards[0]).parent.parent / "manifest.json"
     done = subprocess.run([str(Path(sys.executable).parent / "vitacman-eval"),
                            f"eval.dataset={manifest}", "eval.reference=oracle",
