@@ -14,11 +14,11 @@ WITH_VULKAN := if [ -f third_party/mesa/env.sh ]; then . third_party/mesa/env.sh
 TORCH_SPEC ?= torch==2.13.0
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-fast test-random test-1thread demo bench lint clean
+.PHONY: setup lock test test-fast test-random test-1thread demo bench lint clean
 
 setup: $(STAMP) $(VULKAN_STAMP)
 
-$(STAMP): pyproject.toml Makefile
+$(STAMP): pyproject.toml Makefile constraints.txt
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	@if command -v nvidia-smi >/dev/null 2>&1 && nvidia-smi -L >/dev/null 2>&1; then \
@@ -27,8 +27,19 @@ $(STAMP): pyproject.toml Makefile
 		echo "setup: no GPU, installing the CPU wheel $(TORCH_SPEC)"; \
 		$(BIN)/python -m pip install -q "$(TORCH_SPEC)"; \
 	fi
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q -e '.[dev]' -c constraints.txt
 	@touch $(STAMP)
+
+# constraints.txt: the exact versions `make setup` resolved when the tests last passed (torch
+# and its CUDA libraries left out: setup picks the build for the machine). Refresh it after
+# changing the dependencies in pyproject.toml: `make lock`, run the tests, commit both.
+lock:
+	@test -x $(BIN)/python || $(MAKE) setup
+	@{ echo "# pip constraints: the versions make setup installs (refresh: make lock)"; \
+	  $(BIN)/python -m pip freeze --exclude-editable \
+	    | grep -v -E '^(torch|nvidia-|triton)([=_-]|$$)'; } > constraints.txt.tmp
+	@mv constraints.txt.tmp constraints.txt
+	@echo "lock: $$(grep -c '==' constraints.txt) pinned packages in constraints.txt"
 
 # SAPIEN renders through Vulkan: without a device (no GPU), unpack Mesa's lavapipe locally.
 $(VULKAN_STAMP): $(STAMP) scripts/setup_vulkan.sh
