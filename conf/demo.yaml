@@ -18,6 +18,7 @@ seed: 0
 demo:
   root: ${paths.output_dir}/demo/seed${seed}
   force: false                 # true: run every stage again
+  quiet: true                  # each stage's own output to <stage>/stage.log (false: console)
   assets:                      # vitacman-assets: the eight categories, paper split
     per_category: 3
     overrides: []

@@ -54,3 +54,15 @@ def test_failed_or_incomplete_stages_raise_and_are_not_marked_done(tmp_path):
     with pytest.raises(StageFailed, match="never_written"):
         run_stage(incomplete, tmp_path, {})
     assert not (tmp_path / "assets" / DONE).exists()
+
+
+def test_a_quiet_stage_logs_to_its_folder_and_shows_the_tail_when_it_fails(tmp_path):
+    logs = []
+    done = run_stage(door_assets(tmp_path), tmp_path, {}, log=logs.append, quiet=True)
+    log = (done.folder / "stage.log").read_text()
+    assert "vitacman-assets: 1 objects" in log and any("stage.log" in line for line in logs)
+    bad = Stage("assets", "assets", ("assets.categories=[no_such_category]",
+                                     f"assets.output_dir={tmp_path / 'bad'}"), ("index.json",))
+    with pytest.raises(StageFailed, match="no_such_category") as err:
+        run_stage(bad, tmp_path, {}, quiet=True)
+    assert "failed (exit 1)" in str(err.value)

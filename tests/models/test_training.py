@@ -286,3 +286,20 @@ def test_a_training_study_returns_the_validation_direction_error(synthetic_datas
                             "optimized_metric=val/nothing", f"paths.output_dir={tmp_path}"],
                            capture_output=True, text=True, timeout=300, env=ONE_THREAD)
     assert wrong.returncode == 1 and "optimized_metric=val/nothing was not logged" in wrong.stderr
+
+
+@pytest.mark.slow
+def test_the_callbacks_group_adds_lightning_callbacks(synthetic_dataset, tmp_path):
+    """callbacks=early_stopping with a threshold every loss passes stops after the first
+    validation, of three epochs asked; callbacks=all composes both callbacks."""
+    import csv
+
+    assert set(compose("train", ["callbacks=all"]).callbacks) == {"early_stopping", "lr_monitor"}
+    assert not compose("train").callbacks
+    cfg = compose("train", [*train_overrides(synthetic_dataset, tmp_path, epochs=3),
+                            "callbacks=early_stopping",
+                            "callbacks.early_stopping.stopping_threshold=1.0e9"])
+    run_training(cfg)
+    (metrics,) = tmp_path.rglob("metrics.csv")
+    epochs = {int(row["epoch"]) for row in csv.DictReader(metrics.open()) if row["epoch"]}
+    assert epochs == {0}

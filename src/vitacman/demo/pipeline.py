@@ -151,7 +151,8 @@ def run_demo(cfg: DictConfig, log=print) -> DemoResult:
     records = []
     for i, stage in enumerate(stages, 1):
         log(f"[{i}/{len(stages)}] {stage.title or stage.name}")
-        record = run_stage(stage, root, keys, force=bool(demo["force"]), log=log)
+        record = run_stage(stage, root, keys, force=bool(demo["force"]), log=log,
+                           quiet=bool(demo.get("quiet", False)))
         keys[stage.name] = record.key
         records.append(record)
     md, html = write_report(root, records, demo)

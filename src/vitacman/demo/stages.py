@@ -99,9 +99,24 @@ def _python_command(stage: Stage, folder: Path) -> list[str]:
     return [sys.executable, "-c", program, *command_line(stage, folder)[1:]]
 
 
+LOG = "stage.log"
+#: lines of a quiet stage's log shown when it fails
+TAIL_LINES = 15
+
+
+def _tail(path: Path, lines: int = TAIL_LINES) -> list[str]:
+    """The last non-empty lines of a log (a progress bar's carriage returns end lines too)."""
+    if not path.is_file():
+        return []
+    text = path.read_text(errors="replace").replace("\r", "\n")
+    return [line for line in text.splitlines() if line.strip()][-lines:]
+
+
 def run_stage(stage: Stage, root: Path, upstream: Mapping[str, str], force: bool = False,
-              log=print) -> StageRecord:
-    """Run (or reuse) one stage in `root/<name>`; StageFailed when it does not finish."""
+              log=print, quiet: bool = False) -> StageRecord:
+    """Run (or reuse) one stage in `root/<name>`; StageFailed when it does not finish.
+    `quiet`: the entry point's output goes to `<folder>/stage.log` (its last lines are in the
+    error when it fails) instead of the console."""
     folder = Path(root) / stage.name
     key = stage_key(stage, upstream)
     shown = shlex.join(command_line(stage, folder))
@@ -120,11 +135,18 @@ def run_stage(stage: Stage, root: Path, upstream: Mapping[str, str], force: bool
     write_json_atomic(pending, {"key": key, "command": shown})
     log(f"  $ {shown}")
     start = time.perf_counter()
-    code = subprocess.call(_python_command(stage, folder))
+    if quiet:
+        log(f"  (output in {folder / LOG})")
+        with open(folder / LOG, "w") as out:
+            code = subprocess.call(_python_command(stage, folder), stdout=out,
+                                   stderr=subprocess.STDOUT)
+    else:
+        code = subprocess.call(_python_command(stage, folder))
     seconds = time.perf_counter() - start
     if code != 0:
+        tail = "".join(f"\n    {line}" for line in _tail(folder / LOG)) if quiet else ""
         raise StageFailed(f"stage {stage.name} failed (exit {code}) after {seconds:.0f} s; "
-                          f"its folder: {folder}")
+                          f"its folder: {folder}{tail}")
     missing = [str(p) for p in outputs.values() if not p.exists()]
     if missing:
         raise StageFailed(f"stage {stage.name} finished but did not write {missing}")

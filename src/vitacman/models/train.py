@@ -122,7 +122,8 @@ def run_training(cfg: DictConfig) -> TrainResult:
         mode=cfg.checkpoint.mode, save_top_k=cfg.checkpoint.save_top_k, save_last=True,
         auto_insert_metric_name=False, enable_version_counter=False)
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values()]
-    trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=[checkpoint])
+    extra = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c is not None]
+    trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=[checkpoint, *extra])
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
 
     best = Path(checkpoint.best_model_path or checkpoint.last_model_path)
