@@ -213,3 +213,14 @@ def test_views_cut_to_max_points_and_main_only_runs(test_split):
             assert a["errors"] == b["errors"] and a["failures"] == b["failures"]
         else:
             assert not b["errors"] and not b["failures"]
+
+
+def test_a_flow_that_raises_is_a_counted_failure_not_a_crash(test_split):
+    def broken(view, k):
+        raise ValueError("the net refused this view")
+
+    methods = [Method("broken", OracleEstimator(max_samples=50), broken, "network")]
+    records, _ = ev.run_methods(test_split, methods, LOW_RES, progress=False, max_points=800,
+                                diagnose_flow=True)
+    reasons = {r["failures"].get(("centroid", "broken")) for r in records}
+    assert reasons == {"bad input: the net refused this view"} and not any(r["flow"] for r in records)

@@ -126,12 +126,16 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
         if only_main and record["set"] != MAIN:
             records.append(record)
             continue
-        flows = {}
+        flows: dict[str, np.ndarray | None | ValueError] = {}
         for method in methods:  # a part's flow does not depend on the grasp point
             start = time.perf_counter()
-            flows[method.name] = method.flow(view, k)
+            try:
+                flows[method.name] = method.flow(view, k)
+            except ValueError as err:  # scored below as a failure on this part
+                flows[method.name] = err
             seconds[method.name] += time.perf_counter() - start
-            if diagnose_flow and method.flow_source == "network":
+            if (diagnose_flow and method.flow_source == "network"
+                    and not isinstance(flows[method.name], ValueError)):
                 record["flow"][method.name] = flow_stats(
                     view["points"][movable], flows[method.name][movable],
                     view["flows"][k - 1][movable], centroid)
@@ -149,6 +153,8 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
         for method in methods:
             start = time.perf_counter()
             try:
+                if isinstance(flows[method.name], ValueError):
+                    raise flows[method.name]
                 estimates = method.estimator.estimate_many(
                     view["points"], view["normals"], movable, flows[method.name],
                     [g for g, _ in targets.values()])
