@@ -223,4 +223,5 @@ def test_a_flow_that_raises_is_a_counted_failure_not_a_crash(test_split):
     records, _ = ev.run_methods(test_split, methods, LOW_RES, progress=False, max_points=800,
                                 diagnose_flow=True)
     reasons = {r["failures"].get(("centroid", "broken")) for r in records}
-    assert reasons == {"bad input: the net refused this view"} and not any(r["flow"] for r in records)
+    assert reasons == {"bad input: the net refused this view"}
+    assert not any(r["flow"] for r in records)
