@@ -47,6 +47,14 @@ def _array(name: str, value: Any, shape_tail: tuple[int, ...], n: int | None) ->
     return arr
 
 
+def grasp_vector(grasp_point) -> np.ndarray:
+    """The grasp point as a float64 3-vector; ValueError unless it is a finite 3-vector."""
+    g = np.asarray(grasp_point, dtype=np.float64).reshape(-1)
+    if g.shape != (3,) or not np.isfinite(g).all():
+        raise ValueError(f"grasp_point must be a finite 3-vector, got {grasp_point!r}")
+    return g
+
+
 def movable_region(points, normals, movable_mask, flow, grasp_point, *, need_normals: bool,
                    need_flow: bool) -> MovableRegion:
     """Check the estimator inputs and cut out the movable region; raise ValueError on bad input.
@@ -63,9 +71,7 @@ def movable_region(points, normals, movable_mask, flow, grasp_point, *, need_nor
     if not np.isfinite(region_pts).all():
         bad = int((~np.isfinite(region_pts).all(1)).sum())
         raise ValueError(f"points: {bad} movable points are not finite")
-    g = np.asarray(grasp_point, dtype=np.float64).reshape(-1)
-    if g.shape != (3,) or not np.isfinite(g).all():
-        raise ValueError(f"grasp_point must be a finite 3-vector, got {grasp_point!r}")
+    g = grasp_vector(grasp_point)
 
     region_normals = None
     if need_normals:

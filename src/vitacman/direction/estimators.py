@@ -11,6 +11,7 @@ import numpy as np
 from vitacman.direction.base import (
     DirectionEstimate,
     DirectionEstimator,
+    grasp_vector,
     invalid,
     movable_region,
 )
@@ -58,8 +59,7 @@ class VitacmanEstimator(DirectionEstimator):
     def estimate_many(self, points, normals, movable_mask, flow, grasp_points
                       ) -> list[DirectionEstimate]:
         """The local fits are made once; each grasp point gets its directions and vMF fit."""
-        grasps = [movable_region(points, None, movable_mask, None, g, need_normals=False,
-                                 need_flow=False).grasp_point for g in grasp_points]
+        grasps = [grasp_vector(g) for g in grasp_points]
         region = movable_region(points, normals, movable_mask, flow, grasps[0],
                                 need_normals=False, need_flow=True)
         n = len(region.points)

@@ -79,8 +79,10 @@ def pooled_pairs(per_sample_files: list[Path], reference: str, grasp: str = "cen
 
 def aggregate_markdown(agg: dict) -> str:
     lines = []
-    pooled = agg.pop("pooled_pairs", None)
+    pooled = agg.get("pooled_pairs")
     for grasp, methods in agg.items():
+        if grasp == "pooled_pairs":
+            continue
         lines += [f"### Mean direction error over runs, {grasp} grasp point (deg)", "",
                   "| method | runs | mean of means ± std | min | max |", "|---|---|---|---|---|"]
         for name, a in methods.items():
@@ -135,5 +137,5 @@ class AggregateSeeds(Callback):
         if reference and len(csvs) == len(files):
             agg["pooled_pairs"] = pooled_pairs(csvs, reference)
         write_json_atomic(sweep / "aggregate.json", agg)
-        write_bytes_atomic(sweep / "aggregate.md", aggregate_markdown(dict(agg)).encode())
+        write_bytes_atomic(sweep / "aggregate.md", aggregate_markdown(agg).encode())
         print(f"aggregated {len(files)} runs into {sweep / 'aggregate.md'}")
