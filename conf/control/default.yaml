@@ -4,8 +4,12 @@
 physics:
   control_hz: 50.0            # controller rate
   substeps: 10                # PhysX steps per control tick (timestep 1 / (50 * 10) s)
-  gravity: false              # SAPIEN's -9.81 z on the object (off: drop-down doors would fall)
+  gravity: true               # SAPIEN's -9.81 z on the object's links
+  gravity_balance: 1.0        # revolute closing spring against gravity, x m g r |axis x z|
+                              #  (>= 1 holds a drop-down door shut, 0 lets it fall open)
   part_mass: 4.0              # kg per movable part (links rescaled, inertia too); null = density
+  revolute_stiffness: 0.0     # N m/rad, closing spring towards the closed state (soft-close)
+  prismatic_stiffness: 0.0    # N/m
   revolute_damping: 0.5       # N m s/rad, viscous (PhysX joint drive, zero stiffness)
   revolute_friction: 0.1      # N m, Coulomb (regularised, applied as a joint force)
   prismatic_damping: 2.0      # N s/m
@@ -22,8 +26,9 @@ sensor:                       # a GelSight-style marker grid on each finger pad
   noise_std: 2.0e-5           # Gaussian noise per marker coordinate per reading
   min_markers: 4              # fewer activated markers: the grasp holds nothing (fails at once)
 gel:                          # 6-DoF spring-damper hand <-> handle at the contact centre
-  stiffness: 3000.0           # N/m
-  damping: 80.0               # N s/m
+  stiffness: 10000.0          # N/m: shear G A / t of two 2 mm silicone pads (G ~ 0.1 MPa,
+                              #  ~1 cm^2 contact each); 3000 could not open a sprung door
+  damping: 146.0              # N s/m (the damping ratio of 80 at 3000 N/m)
   angular_stiffness: 2.0      # N m/rad
   angular_damping: 0.05       # N m s/rad
   max_shear: 0.003            # slip above this relative displacement ...

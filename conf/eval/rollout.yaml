@@ -15,14 +15,18 @@ defaults:
 
 name: rollout
 assets_index: ${paths.data_dir}/assets/procedural/seed_${seed}/index.json   # vitacman-assets
-split: test                 # the index's split whose objects are rolled out
+split: test                 # the index's split whose objects are rolled out (null: all)
 grasp: view                 # view: the grasp stage on the rendered view | handle: ground truth
 controllers: [tacman, open_loop, oracle]     # each has its settings in control.controllers
 oracle_rotated_deg: [0, 15, 30, 45, 60, 75, 90]   # the true direction rotated by these angles
 error_bins_deg: [0, 7.5, 22.5, 37.5, 52.5, 67.5, 82.5, 97.5]  # success-vs-error plot bins (deg)
-max_parts: null             # at most this many (object, part) pairs (after sharding); null: all
-shard: 0                    # this job's shard of the objects (every num_shards-th object) ...
-num_shards: 1               # ... out of this many
+max_parts: null             # at most this many parts, taken round robin over category x joint
+                            #  kind (vitacman.eval.rollout.select_parts); null: all
+shard: 0                    # this job's shard: every num_shards-th part of that order ...
+num_shards: 1               # ... out of this many (merged at the end of a multirun)
+protocol: {}                # the direction benchmark's main-set criteria (vitacman.eval.protocol;
+                            #  its defaults = conf/eval/direction.yaml's): the tables score the
+                            #  main set, the other sets' part counts are listed
 progress: true
 hparams_from: []            # optimization_results.yaml of val studies (vitacman.eval.selection)
 render:                     # vitacman.sim.RenderSettings of the view and the GIF

@@ -1,5 +1,7 @@
-"""Rollouts in SAPIEN: Tac-Man opens a door and a drawer from a 30 deg-off direction where
-open-loop execution slips; a grasp on nothing fails at once."""
+"""Rollouts in SAPIEN with gravity on: Tac-Man opens a side-hinged door, a drop-down door and a
+drawer from a 45 deg-off direction where open-loop execution slips; open loop opens the drawer
+from the exact direction; the drop-down door is held shut by its spring and falls open without
+it; a grasp on nothing fails at once."""
 
 import numpy as np
 import pytest
@@ -11,18 +13,23 @@ STEP = {"step": 5e-4}  # the top of Tac-Man's 0.1-0.5 mm range keeps the rollout
 
 @pytest.fixture(scope="module")
 def worlds(renderer, tmp_path_factory):
-    """A microwave (revolute door, r ~ 0.5 m) and a chest of drawers (prismatic), closed."""
+    """A microwave (side hinge, r ~ 0.5 m), an oven (drop-down door, part 1) and a chest of
+    drawers (prismatic), closed, gravity on."""
     from vitacman.assets.catalog import procedural_catalog
     from vitacman.assets.index import read_index
     from vitacman.control import RolloutConfig, RolloutWorld
+    from vitacman.eval.rollout import joint_kind
 
     result = procedural_catalog(tmp_path_factory.mktemp("rollout"),
-                                ["microwave", "storage_furniture"])
+                                ["microwave", "oven", "storage_furniture"])
     config = RolloutConfig(controllers={"tacman": STEP, "open_loop": STEP, "oracle": STEP})
+    assert config.physics.gravity and config.physics.gravity_balance >= 1.0
     models = {e.model.category: e.model for e in read_index(result.index_json)}
-    assert models["microwave"].joint_types == ("revolute",)
+    assert joint_kind(models["microwave"].part(1)) == "side_hinge"
+    assert joint_kind(models["oven"].part(1)) == "flap"
     assert models["storage_furniture"].joint_types[0] == "prismatic"
     return {"door": RolloutWorld(models["microwave"], config),
+            "drop_down": RolloutWorld(models["oven"], config),
             "drawer": RolloutWorld(models["storage_furniture"], config)}
 
 
@@ -49,31 +56,62 @@ def off_by(truth, angle_deg):
     return axis_angle_to_matrix(axis / np.linalg.norm(axis), np.deg2rad(angle_deg)) @ truth
 
 
-@pytest.mark.parametrize("kind", ["door", "drawer"])
-def test_tacman_opens_from_30_deg_off_where_open_loop_slips(worlds, kind):
+@pytest.mark.parametrize("kind", ["door", "drop_down", "drawer"])
+def test_tacman_opens_from_45_deg_off_where_open_loop_slips(worlds, kind):
     from vitacman.control import run_rollout
 
     world = worlds[kind]
     grasp, truth = grasp_and_truth(world)
     results = {}
-    for controller, angle in [("tacman", 0.0), ("tacman", 30.0), ("open_loop", 30.0)]:
+    for controller, angle in [("tacman", 0.0), ("tacman", 45.0), ("open_loop", 45.0)]:
         r = run_rollout(world, 1, grasp.T_world_hand, grasp.width, off_by(truth, angle),
                         controller)
         results[controller, angle] = r
         assert r.initial_error_deg == pytest.approx(angle, abs=1.5)  # vs the contact centre
-    for angle in (0.0, 30.0):
+    for angle in (0.0, 45.0):
         r = results["tacman", angle]
         assert r.success, r.reason
         assert r.opening >= r.target and r.max_shear < world.config.gel.max_shear
-        assert r.recoveries > 0 and r.markers >= world.config.sensor.min_markers
+        assert r.markers >= world.config.sensor.min_markers
+    assert results["tacman", 45.0].recoveries > 0  # the direction was corrected by touch
     # the controller's final direction follows the joint: the part opened by the target
     target = world.config.success.target(world.model.part(1).joint_type,
                                          abs(world.model.part(1).upper
                                              - world.model.part(1).lower))
-    assert results["tacman", 30.0].target == pytest.approx(target)
-    failed = results["open_loop", 30.0]
+    assert results["tacman", 45.0].target == pytest.approx(target)
+    failed = results["open_loop", 45.0]
     assert not failed.success and failed.reason.startswith(("slip", "stuck"))
     assert failed.opening < 0.2 * failed.target
+
+
+def test_open_loop_opens_the_drawer_from_the_exact_direction(worlds):
+    from vitacman.control import run_rollout
+
+    grasp, truth = grasp_and_truth(worlds["drawer"])
+    r = run_rollout(worlds["drawer"], 1, grasp.T_world_hand, grasp.width, truth, "open_loop")
+    assert r.success, r.reason
+    assert r.initial_error_deg < 1.0 and r.opening >= r.target
+
+
+def test_the_drop_down_door_is_held_shut_by_its_spring_and_falls_without(worlds):
+    from vitacman.control import RolloutConfig, RolloutWorld
+    from vitacman.control.physics import PhysicsSettings
+    from vitacman.sim import closed_state
+
+    model = worlds["drop_down"].model
+    part = model.part(1)
+    sign = 1.0 if abs(part.upper) >= abs(part.lower) else -1.0
+    opened = {}
+    for balance in (1.0, 0.0):
+        world = RolloutWorld(model, RolloutConfig(physics=PhysicsSettings(
+            gravity=True, gravity_balance=balance)))
+        q = closed_state(model)
+        q[0] += sign * 0.05  # ajar by 3 deg
+        world.physics.reset(q)
+        for _ in range(500):  # 1 s
+            world.physics.step()
+        opened[balance] = sign * (world.part_qpos(1) - closed_state(model)[0])
+    assert opened[1.0] < 0.05 and opened[0.0] > 0.5, opened
 
 
 def test_oracle_follows_the_drawer(worlds):

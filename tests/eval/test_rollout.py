@@ -17,6 +17,19 @@ def test_wilson_interval_matches_scipy(k, n):
     np.testing.assert_allclose(wilson_interval(k, n), (ci.low, ci.high), atol=1e-12)
 
 
+@pytest.mark.parametrize("angle", [0.0, 15.0, 45.0, 90.0])
+def test_a_rotated_direction_is_rotated_by_the_angle_asked(angle):
+    from vitacman.eval.rollout import rotated
+
+    rng = np.random.default_rng(3)
+    for d in rng.normal(size=(20, 3)):
+        d /= np.linalg.norm(d)
+        r = rotated(d, angle, rng)
+        assert np.linalg.norm(r) == pytest.approx(1.0, abs=1e-12)
+        between = np.degrees(np.arctan2(np.linalg.norm(np.cross(d, r)), r @ d))
+        assert between == pytest.approx(angle, abs=1e-9)
+
+
 def test_rollout_eval_writes_consistent_outputs(renderer, tmp_path):
     from PIL import Image
 

@@ -1,10 +1,14 @@
-"""The object's physics for rollouts: timestep, gravity, part masses and joint resistance.
+"""The object's physics for rollouts: timestep, gravity, part masses, springs and resistance.
 
 World frame = the object frame (z up, fixed root). The object's links do not collide with
 each other (nothing else is in the scene; the joint limits bound the motion). Every active
-joint resists motion with viscous damping (PhysX's joint drive with zero stiffness) and a
-Coulomb friction, regularised as F * tanh(qvel / friction_velocity), applied as a joint force
-each substep.
+joint is a PhysX joint drive towards its closed state: a closing spring (stiffness) and viscous
+damping. A revolute joint's spring is `revolute_stiffness` plus, with gravity on,
+`gravity_balance` times the steepest gradient of gravity's torque about its axis,
+m g r |a x z| (m the part's mass, r its centre of mass's distance from the axis, a the axis):
+the spring that keeps a drop-down oven or dishwasher door shut, as real ones are sprung; it is
+zero for a vertical hinge. A Coulomb friction, regularised as F * tanh(qvel /
+friction_velocity), is applied as a joint force each substep.
 """
 
 from __future__ import annotations
@@ -13,22 +17,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vitacman.sim.sampling import closed_state
 from vitacman.sim.scene import ArticulatedScene
+
+GRAVITY = 9.81  # m/s^2, SAPIEN's default, along -z
 
 
 @dataclass(frozen=True)
 class PhysicsSettings:
     """control_hz: controller rate; substeps: physics steps per control step; gravity: SAPIEN's
-    9.81 m/s^2 along -z on the object's links (default off: drop-down doors would fall open
-    by themselves); part_mass (kg):
+    9.81 m/s^2 along -z on the object's links; gravity_balance: the closing spring of a
+    revolute joint against gravity, in units of gravity's steepest torque gradient (> 1 holds a
+    drop-down door shut; 0: it falls open by itself); part_mass (kg):
     each movable part's links rescaled (mass and inertia) to this total, None keeps the
-    simulator's density-based mass; damping (N m s/rad | N s/m) and friction (N m | N) per
-    joint type; friction_velocity: the friction's regularisation (rad/s | m/s)."""
+    simulator's density-based mass; stiffness (N m/rad | N/m, towards the closed state),
+    damping (N m s/rad | N s/m) and friction (N m | N) per joint type; friction_velocity: the
+    friction's regularisation (rad/s | m/s)."""
 
     control_hz: float = 50.0
     substeps: int = 10
-    gravity: bool = False
+    gravity: bool = True
+    gravity_balance: float = 1.0
     part_mass: float | None = 4.0
+    revolute_stiffness: float = 0.0
+    prismatic_stiffness: float = 0.0
     revolute_damping: float = 0.5
     revolute_friction: float = 0.1
     prismatic_damping: float = 2.0
@@ -39,8 +51,10 @@ class PhysicsSettings:
         if self.control_hz <= 0 or self.substeps < 1:
             raise ValueError(f"PhysicsSettings: control_hz > 0 and substeps >= 1 needed: {self}")
         if min(self.revolute_damping, self.revolute_friction, self.prismatic_damping,
-               self.prismatic_friction) < 0 or self.friction_velocity <= 0:
-            raise ValueError(f"PhysicsSettings: damping and friction must be >= 0: {self}")
+               self.prismatic_friction, self.revolute_stiffness, self.prismatic_stiffness,
+               self.gravity_balance) < 0 or self.friction_velocity <= 0:
+            raise ValueError(f"PhysicsSettings: stiffness, gravity_balance, damping and "
+                             f"friction must be >= 0: {self}")
         if self.part_mass is not None and self.part_mass <= 0:
             raise ValueError(f"PhysicsSettings.part_mass must be positive or null: {self}")
 
@@ -73,11 +87,37 @@ class ObjectPhysics:
         types = [j.type for j in joints]
         self._friction = np.array([settings.prismatic_friction if t == "prismatic"
                                    else settings.revolute_friction for t in types])
+        parts = {p.joint_name: p for p in scene.model.movable_parts}
+        closed = dict(zip((p.joint_name for p in scene.model.movable_parts),
+                          closed_state(scene.model), strict=True))
+        self.stiffness = {}
         for joint, t in zip(joints, types, strict=True):
-            damping = settings.prismatic_damping if t == "prismatic" else settings.revolute_damping
+            if t == "prismatic":
+                stiffness, damping = settings.prismatic_stiffness, settings.prismatic_damping
+            else:
+                stiffness, damping = settings.revolute_stiffness, settings.revolute_damping
+                if settings.gravity and joint.name in parts:
+                    stiffness += settings.gravity_balance * self.gravity_gradient(joint,
+                                                                                  parts[joint.name])
+            self.stiffness[joint.name] = stiffness
             joint.set_friction(0.0)
-            joint.set_drive_properties(0.0, damping)
+            joint.set_drive_properties(stiffness, damping)
+            joint.set_drive_target(float(closed.get(joint.name, 0.0)))
             joint.set_drive_velocity_target(0.0)
+
+    def gravity_gradient(self, joint, part) -> float:
+        """m g r |a x z| (N m/rad): the steepest slope of gravity's torque about a revolute
+        joint's axis a (world frame) as the part turns; r: the part's centre of mass's distance
+        from the axis (the same in every joint state)."""
+        T = joint.get_global_pose().to_transformation_matrix().astype(np.float64)
+        axis, origin = T[:3, 0], T[:3, 3]
+        links = [self.scene.links[name] for name in part.links]
+        masses = np.array([link.mass for link in links], np.float64)
+        coms = np.array([(link.entity_pose * link.cmass_local_pose).p for link in links],
+                        np.float64)
+        offset = masses @ coms / masses.sum() - origin
+        r = np.linalg.norm(offset - (offset @ axis) * axis)
+        return float(masses.sum() * GRAVITY * r * np.linalg.norm(np.cross(axis, [0, 0, 1.0])))
 
     def reset(self, qpos: np.ndarray) -> None:
         """Joint state (K,) in part order, at rest."""

@@ -120,7 +120,9 @@ def write_study(sweep: Path) -> None:
 
 
 class AggregateSeeds(Callback):
-    """Hydra callback: aggregate every job's results.json at the end of a multirun."""
+    """Hydra callback at the end of a multirun: an Optuna study's study.md; rollout shards
+    merged into one table (vitacman.eval.rollout.merge_runs); else every job's results.json
+    aggregated over seeds."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
         sweep = Path(config.hydra.sweep.dir)
@@ -129,6 +131,12 @@ class AggregateSeeds(Callback):
             return
         if "optuna" in str(config.hydra.sweeper.get("_target_", "")):
             write_study(sweep)
+            return
+        if all("rollouts" in json.loads(f.read_text()) for f in files):
+            from vitacman.eval.rollout import merge_runs
+
+            for label, out in merge_runs([f.parent for f in files], sweep).items():
+                print(f"merged the rollout shards of {label or 'the sweep'} into {out}")
             return
         agg = aggregate_runs(files)
         reference = json.loads(files[0].read_text()).get("reference")

@@ -86,6 +86,29 @@ def success_rate_plot(curves: dict[str, dict[str, np.ndarray]], path: Path,
     return save_png(fig, path)
 
 
+def opening_scatter_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], path: Path,
+                         xlabel: str = "initial direction error (deg)", title: str = "") -> Path:
+    """The final opening (a fraction of the success target; 1 = success) against a quantity,
+    one panel per series: name -> (x (S,), opening (S,)). Written to a temporary name, then
+    renamed."""
+    names = list(series) or [""]
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names) + 0.6, 3.4), sharey=True,
+                             squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        x, y = (np.asarray(a, float) for a in series.get(name, (np.zeros(0), np.zeros(0))))
+        jitter = np.random.default_rng(0).uniform(-1.5, 1.5, len(x))  # separates equal angles
+        ax.scatter(x + jitter, np.minimum(y, 1.0), s=10, alpha=0.5)
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        ax.set_title(f"{name} (n={len(x)})", fontsize=9)
+        ax.set_xlabel(xlabel)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("final opening / target")
+    axes[0][0].set_ylim(-0.05, 1.08)
+    if title:
+        fig.suptitle(title)
+    return save_png(fig, path)
+
+
 def binned_error_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], bins, path: Path,
                       xlabel: str, title: str = "") -> Path:
     """One panel per method: its errors (deg) binned by a quantity (a box per bin: median,

@@ -1,22 +1,38 @@
 """`vitacman-eval eval=rollout`: manipulation success from visual initialisation.
 
-For every movable part of the split's objects (an assets index from `vitacman-assets`), at the
-closed state: render one view (camera frame: OpenCV), take the grasp (`grasp: view` -> the
-grasp stage on that view, `grasp: handle` -> the ground-truth handle grasp), initialise the
-direction from every direction method (estimated in the camera frame at the grasp point,
-rotated to the world frame) and from the true direction rotated by each `oracle_rotated_deg`
-angle (about a seeded random axis perpendicular to it), and run every controller. A failed
-view, grasp or direction is a failed rollout with its reason, never dropped.
+Parts: the movable parts of the split's objects (an assets index from `vitacman-assets`; split
+null: every object), taken round robin over strata (category x joint kind: prismatic, side
+hinge, flap) so that a `max_parts` cut samples every category and joint kind evenly; shard i
+of n takes every n-th part of that order (`eval.shard`, `eval.num_shards`).
+
+For every part, at the closed state: render one view (camera frame: OpenCV), take the grasp
+(`grasp: view` -> the grasp stage on that view, `grasp: handle` -> the ground-truth handle
+grasp), initialise the direction from every direction method (estimated in the camera frame
+at the grasp point, rotated to the world frame) and from the true direction rotated by each
+`oracle_rotated_deg` angle (about a seeded random axis perpendicular to it), and run every
+controller; a controller that ignores the initial direction (the oracle) runs once per part.
+A failed view, grasp or direction is a failed rollout with its reason, never dropped. Each
+part is classified once by the direction benchmark's protocol (`eval.protocol`,
+vitacman.eval.protocol) on its view: the tables count the main set (fronts with a visible
+handle, seen from the front); the other sets are reported apart.
+
+Every finished part is written to `parts/<object>__<part>.json` (with a key of the settings):
+a killed run resumes where it stopped; `merge_runs` merges the shards of a multirun.
 
 Outputs: results.json (per method x controller: n, successes, rate, Wilson interval, failure
-reasons; success against initial direction error per controller), per_rollout.csv, table.md,
-success_vs_error.png, rollout.gif (the first tacman rollout, from a fixed camera).
+reasons, recoveries, time to success; success against initial direction error per controller
+and joint type; failures by reason per controller), per_rollout.csv, table.md,
+success_vs_error.png, opening_vs_error.png, rollout.gif (the first tacman rollout: the scene
+and both pads' markers).
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
+import json
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -26,7 +42,8 @@ from tqdm import tqdm
 from vitacman.assets.index import read_index
 from vitacman.control import Recorder, RolloutConfig, RolloutWorld, handle_grasp, run_rollout
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
-from vitacman.eval.plots import success_rate_plot
+from vitacman.eval.plots import opening_scatter_plot, success_rate_plot
+from vitacman.eval.protocol import MAIN, Protocol, paired_handle_pixels, view_angle_deg
 from vitacman.eval.stats import wilson_interval
 from vitacman.geometry import axis_angle_to_matrix, joint_direction
 from vitacman.perception import grasp_for_part, load_gripper_config
@@ -41,10 +58,16 @@ from vitacman.sim import (
     sample_cameras,
 )
 
-COLUMNS = ["object_id", "category", "part", "joint_type", "method", "controller", "success",
-           "reason", "initial_error_deg", "opening", "opening_fraction", "target", "steps",
-           "sim_time", "wall_time", "max_shear_mm", "max_twist_deg", "max_force", "recoveries",
-           "markers"]
+COLUMNS = ["object_id", "category", "part", "joint_type", "hinge", "set", "method",
+           "controller", "success", "reason", "initial_error_deg", "opening",
+           "opening_fraction", "target", "steps", "sim_time", "wall_time", "max_shear_mm",
+           "max_twist_deg", "max_force", "recoveries", "markers"]
+#: controllers whose rollout does not depend on the initial direction: run once per part
+DIRECTION_FREE = ("oracle",)
+#: the method name of a direction-free controller's rollout
+ANY_DIRECTION = "any"
+#: eval keys that do not change a part's rollouts (left out of the resume key)
+NOT_IN_KEY = ("progress", "shard", "num_shards", "max_parts", "gif", "name")
 
 
 def rotated(direction: np.ndarray, angle_deg: float, rng: np.random.Generator) -> np.ndarray:
@@ -54,21 +77,74 @@ def rotated(direction: np.ndarray, angle_deg: float, rng: np.random.Generator) -
     return axis_angle_to_matrix(axis, np.deg2rad(angle_deg)) @ direction
 
 
-def select_parts(index: Path, split: str, shard: int, num_shards: int,
+def joint_kind(part) -> str:
+    """prismatic | side_hinge (a vertical revolute axis) | flap (a horizontal one: drop-down
+    doors, lids), from the part's axis in the object frame (z up)."""
+    if part.joint_type != "revolute":
+        return part.joint_type
+    axis = np.asarray(part.axis, np.float64)
+    return "side_hinge" if abs(axis[2]) > 0.7 * np.linalg.norm(axis) else "flap"
+
+
+def select_parts(index: Path, split: str | None, shard: int, num_shards: int,
                  max_parts: int | None) -> list[tuple[object, int]]:
-    """(model, part id) of the split's objects, this shard's objects only (every num_shards-th
-    object, sorted by id), at most max_parts."""
+    """(model, part id) of the split's objects (None: all), round robin over the strata
+    (category, joint kind) in sorted order, cut to max_parts, then this shard's every
+    num_shards-th part; returned sorted by object (one scene per object)."""
     if not Path(index).exists():
         raise FileNotFoundError(f"no assets index at {index}: run vitacman-assets (and set "
                                 "eval.assets_index=.../index.json)")
     if not 0 <= shard < num_shards:
         raise ValueError(f"eval.shard={shard} must be in [0, eval.num_shards={num_shards})")
-    models = sorted((e.model for e in read_index(index) if e.split == split),
-                    key=lambda m: m.object_id)[shard::num_shards]
-    items = [(m, p.part_id) for m in models for p in m.movable_parts]
-    if not items:
-        raise ValueError(f"{index} has no {split!r} objects with movable parts (shard {shard})")
-    return items[:max_parts] if max_parts else items
+    models = sorted((e.model for e in read_index(index) if split is None or e.split == split),
+                    key=lambda m: m.object_id)
+    strata: dict[tuple[str, str], list] = {}
+    for m in models:
+        for p in m.movable_parts:
+            strata.setdefault((m.category, joint_kind(p)), []).append((m, p.part_id))
+    if not strata:
+        raise ValueError(f"{index} has no {split!r} objects with movable parts")
+    groups = [strata[k] for k in sorted(strata)]
+    order = [g[i] for i in range(max(map(len, groups))) for g in groups if i < len(g)]
+    mine = (order[:max_parts] if max_parts else order)[shard::num_shards]
+    return sorted(mine, key=lambda item: (item[0].object_id, item[1]))
+
+
+def hinge_side(world: RolloutWorld, part_id: int, sign: float) -> str:
+    """Where the part is hinged, seen from the front (the object frame's -x, z up): left |
+    right | bottom | top for a revolute part, slide for a prismatic one."""
+    part = world.model.part(part_id)
+    if part.joint_type != "revolute":
+        return "slide"
+    joint = world.joint_world(part_id, sign)
+    links = [world.scene.links[n] for n in part.links]
+    com = np.mean([(link.entity_pose * link.cmass_local_pose).p for link in links], axis=0)
+    offset = com - joint["origin"]
+    if joint_kind(part) == "side_hinge":
+        return "right" if offset[1] > 0 else "left"  # +y is the viewer's left
+    return "bottom" if offset[2] > 0 else "top"
+
+
+def part_set(view: Mapping, part_id: int, truth_cam: np.ndarray, g_cam: np.ndarray,
+             semantic: str, protocol: Protocol) -> str:
+    """The protocol's set of the part on its view: "main" or the stress set's name."""
+    handles = paired_handle_pixels(view["movable_image"], view["holdable_image"],
+                                   protocol.min_handle_pixels, protocol.pairing_min_ratio)
+    n_points = int((view["movable"] == part_id).sum())
+    return protocol.reason(semantic, n_points, part_id in handles,
+                           view_angle_deg(truth_cam, g_cam)) or MAIN
+
+
+def part_rng(seed: int, object_id: str, part_id: int) -> np.random.Generator:
+    """The part's own random stream (camera, rotations): the same in every shard and order."""
+    return np.random.default_rng([int(seed), zlib.crc32(object_id.encode()), int(part_id)])
+
+
+def settings_key(ev: Mapping, seed: int) -> str:
+    """A hash of the settings that decide a part's rollouts (the resume key)."""
+    kept = {k: v for k, v in ev.items() if k not in NOT_IN_KEY}
+    payload = json.dumps({"seed": int(seed), "eval": kept}, sort_keys=True, default=str)
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
 def initial_directions(view: Mapping, part_id: int, grasp_cam: np.ndarray, methods: list,
@@ -91,8 +167,8 @@ def initial_directions(view: Mapping, part_id: int, grasp_cam: np.ndarray, metho
 
 
 def run_part(world: RolloutWorld, part_id: int, cfg: Mapping, methods: list, gripper_cfg,
-             rcfg: RolloutConfig, rng: np.random.Generator,
-             recorder: Recorder | None) -> list[dict]:
+             rcfg: RolloutConfig, rng: np.random.Generator, recorder: Recorder | None,
+             protocol: Protocol) -> list[dict]:
     """Every (direction source, controller) rollout of one part: records for per_rollout.csv."""
     model = world.model
     gripper, settings, home = gripper_cfg
@@ -119,90 +195,179 @@ def run_part(world: RolloutWorld, part_id: int, cfg: Mapping, methods: list, gri
     else:
         raise ValueError(f"eval.grasp must be view or handle, got {cfg['grasp']!r}")
 
-    names = [m.name for m in methods] + [f"oracle_rotated_{a:g}" for a in cfg["oracle_rotated_deg"]]
+    names = direction_names(methods, cfg["oracle_rotated_deg"])
     directions = {n: (None, reason) for n in names}
-    if not reason:
-        g_world = T_world_hand[:3, 3]
+    T_cam_world = np.linalg.inv(T_world_cam)
+    if view is None:
+        where = "no_view"
+    else:  # the protocol's set, at the grasp point (the movable centroid without a grasp)
+        g_world = (T_world_hand[:3, 3] if T_world_hand is not None else
+                   T_world_cam[:3, :3] @ view["points"][view["movable"] == part_id].mean(0)
+                   + T_world_cam[:3, 3])
         truth = joint_direction(part.joint_type, joint["axis"], joint["origin"], g_world, sign)
-        T_cam_world = np.linalg.inv(T_world_cam)
         g_cam = T_cam_world[:3, :3] @ g_world + T_cam_world[:3, 3]
+        where = part_set(view, part_id, T_cam_world[:3, :3] @ truth, g_cam, part.semantic,
+                         protocol) if (view["movable"] == part_id).any() else "too_few_points"
+    if not reason:
         directions = initial_directions(view, part_id, g_cam, methods, truth,
                                         list(cfg["oracle_rotated_deg"]), T_world_cam, rng)
+    free = [c for c in cfg["controllers"] if c in DIRECTION_FREE]
+    if free:  # the direction is not read: the truth
+        directions[ANY_DIRECTION] = (None, reason) if reason else (truth, "")
     records = []
+    base = {"object_id": model.object_id, "category": model.category, "part": part_id,
+            "joint_type": part.joint_type, "hinge": hinge_side(world, part_id, sign),
+            "set": where}
     for name, (direction, why) in directions.items():
         for controller in cfg["controllers"]:
-            base = {"object_id": model.object_id, "category": model.category, "part": part_id,
-                    "joint_type": part.joint_type, "method": name, "controller": controller}
+            if (name == ANY_DIRECTION) != (controller in DIRECTION_FREE):
+                continue
+            row = {**base, "method": name, "controller": controller}
             if direction is None:
-                records.append({**base, "success": False, "reason": why})
+                records.append({**row, "success": False, "reason": why})
                 continue
             record_this = recorder is not None and controller == "tacman" and not recorder.frames
             result = run_rollout(world, part_id, T_world_hand, width, direction, controller,
                                  rcfg, gripper, recorder if record_this else None)
             r = result.as_dict()
-            records.append({**base, **{k: r[k] for k in COLUMNS if k in r},
+            records.append({**row, **{k: r[k] for k in COLUMNS if k in r and k not in row},
                             "max_shear_mm": r["max_shear"] * 1e3,
                             "max_twist_deg": float(np.degrees(r["max_twist"]))})
     return records
 
 
+def direction_names(methods: list, angles) -> list[str]:
+    return [m.name for m in methods] + [f"oracle_rotated_{a:g}" for a in angles]
+
+
+def _rate_cell(rows: list[dict]) -> dict:
+    k = sum(bool(r["success"]) for r in rows)
+    low, high = wilson_interval(k, len(rows))
+    return {"n": len(rows), "successes": k, "rate": k / len(rows) if rows else None,
+            "wilson_low": low, "wilson_high": high}
+
+
+def _reasons(rows: list[dict]) -> dict[str, int]:
+    reasons: dict[str, int] = {}
+    for r in rows:
+        if not r["success"]:
+            key = r["reason"].split(":")[0]
+            reasons[key] = reasons.get(key, 0) + 1
+    return dict(sorted(reasons.items()))
+
+
+def _curve(rows: list[dict], edges: np.ndarray) -> dict:
+    rows = [r for r in rows if np.isfinite(r.get("initial_error_deg", np.nan))]
+    errors = np.array([r["initial_error_deg"] for r in rows], float)
+    ok = np.array([bool(r["success"]) for r in rows], bool)
+    which = np.digitize(errors, edges[1:-1]) if len(errors) else np.zeros(0, int)
+    n = np.array([(which == b).sum() for b in range(len(edges) - 1)])
+    s = np.array([ok[which == b].sum() for b in range(len(edges) - 1)])
+    ci = np.array([wilson_interval(int(a), int(b)) for a, b in zip(s, n, strict=True)])
+    return {"x": ((edges[:-1] + edges[1:]) / 2).tolist(), "n": n.tolist(),
+            "successes": s.tolist(),
+            "rate": [float(a / b) if b else None for a, b in zip(s, n, strict=True)],
+            "low": ci[:, 0].tolist(), "high": ci[:, 1].tolist()}
+
+
+def _stats(values: list[float]) -> dict:
+    return ({"mean": float(np.mean(values)), "median": float(np.median(values))}
+            if values else {"mean": None, "median": None})
+
+
+def _controller_stats(rows: list[dict]) -> dict:
+    done = [r for r in rows if "opening_fraction" in r]
+    return {"rollouts": len(rows), "successes": sum(bool(r["success"]) for r in rows),
+            "failure_reasons": _reasons(rows),
+            "recoveries": _stats([r["recoveries"] for r in done]),
+            "time_to_success_s": _stats([r["sim_time"] for r in rows if r["success"]])}
+
+
 def summarise(records: list[dict], methods: list[str], controllers: list[str],
-              bins_deg: list[float]) -> dict:
-    """Per method x controller success counts, rates, Wilson intervals, failure reasons; and
-    per controller the success rate in bins of the initial direction error."""
+              bins_deg: list[float], main_only: bool = True) -> dict:
+    """Over the main set (every record when not main_only): per method x controller success
+    counts, rates, Wilson intervals, failure reasons, recoveries and time to success (s); per
+    controller (and per controller/joint type) the success rate in bins of the initial
+    direction error; per controller the failures by reason; the part count of every set."""
+    sets: dict[str, set] = {}
+    for r in records:
+        sets.setdefault(r.get("set", MAIN), set()).add((r["object_id"], r["part"]))
+    scored = [r for r in records if not main_only or r.get("set", MAIN) == MAIN]
     table = {}
-    for m in methods:
+    for m in [*methods, ANY_DIRECTION]:
         for c in controllers:
-            rows = [r for r in records if r["method"] == m and r["controller"] == c]
-            k = sum(bool(r["success"]) for r in rows)
-            low, high = wilson_interval(k, len(rows))
-            reasons: dict[str, int] = {}
-            for r in rows:
-                if not r["success"]:
-                    key = r["reason"].split(":")[0]
-                    reasons[key] = reasons.get(key, 0) + 1
-            fractions = [r["opening_fraction"] for r in rows if "opening_fraction" in r]
-            table[f"{m}/{c}"] = {"method": m, "controller": c, "n": len(rows), "successes": k,
-                                 "rate": k / len(rows) if rows else None, "wilson_low": low,
-                                 "wilson_high": high, "failure_reasons": reasons,
-                                 "mean_opening_fraction": float(np.mean(fractions))
-                                 if fractions else None}
+            if (m == ANY_DIRECTION) != (c in DIRECTION_FREE):
+                continue
+            rows = [r for r in scored if r["method"] == m and r["controller"] == c]
+            done = [r for r in rows if "opening_fraction" in r]
+            wins = [r for r in rows if r["success"]]
+            table[f"{m}/{c}"] = {
+                "method": m, "controller": c, **_rate_cell(rows),
+                "failure_reasons": _reasons(rows),
+                "mean_opening_fraction": _stats([r["opening_fraction"] for r in done])["mean"],
+                "recoveries": _stats([r["recoveries"] for r in done]),
+                "time_to_success_s": _stats([r["sim_time"] for r in wins])}
     edges = np.asarray(bins_deg, float)
     curves = {}
     for c in controllers:
-        errors = np.array([r["initial_error_deg"] for r in records
-                           if r["controller"] == c and "initial_error_deg" in r])
-        ok = np.array([bool(r["success"]) for r in records
-                       if r["controller"] == c and "initial_error_deg" in r])
-        which = np.digitize(errors, edges[1:-1]) if len(errors) else np.zeros(0, int)
-        n = np.array([(which == b).sum() for b in range(len(edges) - 1)])
-        s = np.array([ok[which == b].sum() for b in range(len(edges) - 1)])
-        ci = np.array([wilson_interval(int(a), int(b)) for a, b in zip(s, n, strict=True)])
-        curves[c] = {"x": ((edges[:-1] + edges[1:]) / 2).tolist(), "n": n.tolist(),
-                     "successes": s.tolist(),
-                     "rate": [float(a / b) if b else None for a, b in zip(s, n, strict=True)],
-                     "low": ci[:, 0].tolist(), "high": ci[:, 1].tolist()}
-    return {"table": table, "success_vs_error": {"bins_deg": edges.tolist(), "curves": curves}}
+        mine = [r for r in scored if r["controller"] == c]
+        curves[c] = _curve(mine, edges)
+        for jt in sorted({r["joint_type"] for r in mine}):
+            curves[f"{c}/{jt}"] = _curve([r for r in mine if r["joint_type"] == jt], edges)
+    return {"table": table, "success_vs_error": {"bins_deg": edges.tolist(), "curves": curves},
+            "by_controller": {c: _controller_stats([r for r in scored if r["controller"] == c])
+                              for c in controllers},
+            "sets": {k: len(v) for k, v in sorted(sets.items())},
+            "main_only": main_only}
+
+
+def _cell(s: dict) -> str:
+    return ("–" if not s["n"] else f"{100 * s['rate']:.0f}% ({100 * s['wilson_low']:.0f}–"
+            f"{100 * s['wilson_high']:.0f}) {s['successes']}/{s['n']}")
 
 
 def markdown_table(summary: dict, methods: list[str], controllers: list[str],
                    skipped: dict[str, str]) -> str:
+    sets = summary["sets"]
+    scope = (f"the main set: {sets.get(MAIN, 0)} parts (fronts with a visible handle seen from "
+             "the front); apart: " + (", ".join(f"{k} {n}" for k, n in sets.items() if k != MAIN)
+                                      or "none")) if summary["main_only"] else "every part"
+    steered = [c for c in controllers if c not in DIRECTION_FREE]
     lines = ["### Rollout success rate (95% Wilson interval), successes / rollouts", "",
-             "| direction | " + " | ".join(controllers) + " |",
-             "|---|" + "---|" * len(controllers)]
+             f"Scored: {scope}.", "",
+             "| direction | " + " | ".join(steered) + " |", "|---|" + "---|" * len(steered)]
     for m in methods:
-        cells = []
-        for c in controllers:
-            s = summary["table"][f"{m}/{c}"]
-            cells.append("–" if not s["n"] else f"{100 * s['rate']:.0f}% "
-                         f"({100 * s['wilson_low']:.0f}–{100 * s['wilson_high']:.0f}) "
-                         f"{s['successes']}/{s['n']}")
-        lines.append(f"| {m} | " + " | ".join(cells) + " |")
-    lines += ["", "Failures by reason:", ""]
+        lines.append(f"| {m} | " + " | ".join(_cell(summary["table"][f"{m}/{c}"])
+                                               for c in steered) + " |")
+    for c in controllers:
+        if c in DIRECTION_FREE:
+            lines += ["", f"The {c} controller (ignores the initial direction): "
+                      f"{_cell(summary['table'][f'{ANY_DIRECTION}/{c}'])}."]
+    curves = summary["success_vs_error"]["curves"]
+    edges = summary["success_vs_error"]["bins_deg"]
+    lines += ["", "### Success against the initial direction error (rate, n)", "",
+              "| controller | " + " | ".join(f"{a:g}–{b:g}" for a, b in zip(edges[:-1], edges[1:],
+                                                                        strict=True)) + " |",
+              "|---|" + "---|" * (len(edges) - 1)]
+    for name, c in curves.items():
+        cells = [f"{100 * r:.0f}% ({n})" if n else "–" for r, n in zip(c["rate"], c["n"],
+                                                                       strict=True)]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "### Failures by reason, recoveries and time to success", "",
+              "| controller | rollouts | failures by reason | recoveries (mean) | "
+              "time to success (median s) |", "|---|---|---|---|---|"]
+    for c in controllers:
+        st = summary["by_controller"][c]
+        why = ", ".join(f"{k} {v}" for k, v in st["failure_reasons"].items()) or "none"
+        rec, t = st["recoveries"]["mean"], st["time_to_success_s"]["median"]
+        lines.append(f"| {c} | {st['rollouts']} | {why} | "
+                     + ("–" if rec is None else f"{rec:.1f}") + " | "
+                     + ("–" if t is None else f"{t:.1f}") + " |")
+    lines += ["", "Failures by reason, per direction and controller:", ""]
     for key, s in summary["table"].items():
         if s["failure_reasons"]:
             lines.append(f"- {key}: " + ", ".join(f"{r} {n}" for r, n in
-                                                 sorted(s["failure_reasons"].items())))
+                                                 s["failure_reasons"].items()))
     for name, reason in skipped.items():
         lines.append(f"- `{name}` did not run: {reason}")
     return "\n".join(lines) + "\n"
@@ -217,8 +382,87 @@ def per_rollout_csv(records: list[dict]) -> str:
     return buf.getvalue()
 
 
+def part_file(out_dir: Path, object_id: str, part_id: int) -> Path:
+    return Path(out_dir) / "parts" / f"{object_id}__{part_id}.json"
+
+
+def write_outputs(records: list[dict], header: Mapping, out_dir: Path) -> list[Path]:
+    """results.json, per_rollout.csv, table.md and the plots of `records`; `header`: the
+    run's description (methods, controllers, error_bins_deg, skipped_methods, ...)."""
+    names, controllers = list(header["methods"]), list(header["controllers"])
+    summary = summarise(records, names, controllers, list(header["error_bins_deg"]))
+    parts = {(r["object_id"], r["part"]) for r in records}
+    results = {**summary, **header, "parts": len(parts), "rollouts": len(records),
+               "wall_time": float(sum(r.get("wall_time", 0.0) for r in records)),
+               "sim_time": float(sum(r.get("sim_time", 0.0) for r in records))}
+    curves = summary["success_vs_error"]["curves"]
+    scored = [r for r in records if r.get("set", MAIN) == MAIN and "opening_fraction" in r
+              and np.isfinite(r.get("initial_error_deg", np.nan))]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return [write_json_atomic(out_dir / "results.json", results),
+            write_bytes_atomic(out_dir / "per_rollout.csv", per_rollout_csv(records).encode()),
+            write_bytes_atomic(out_dir / "table.md", markdown_table(
+                summary, names, controllers, header.get("skipped_methods", {})).encode()),
+            success_rate_plot({c: {k: np.asarray(v, float) for k, v in curve.items()}
+                               for c, curve in curves.items()},
+                              out_dir / "success_vs_error.png",
+                              title="rollout success vs initial direction error (main set)"),
+            opening_scatter_plot({c: (np.array([r["initial_error_deg"] for r in scored
+                                                if r["controller"] == c]),
+                                      np.array([r["opening"] / r["target"] if r["target"] > 0
+                                                else 0.0 for r in scored
+                                                if r["controller"] == c]))
+                                  for c in controllers if c not in DIRECTION_FREE},
+                                 out_dir / "opening_vs_error.png")]
+
+
+def sweep_label(folder: Path) -> str:
+    """A multirun job's overrides without its shard (`.hydra/overrides.yaml`), joined by
+    commas: the jobs with one label are the shards of one table."""
+    from omegaconf import OmegaConf
+
+    file = Path(folder) / ".hydra" / "overrides.yaml"
+    overrides = OmegaConf.to_container(OmegaConf.load(file)) if file.is_file() else []
+    return ",".join(o for o in overrides if not o.startswith(("eval.shard=", "eval.num_shards=")))
+
+
+def merge_runs(folders: list[Path], out_dir: Path) -> dict[str, Path]:
+    """Merge the part records of shard runs (their `parts/` and results.json): one set of
+    outputs per label (`sweep_label`), in out_dir (one label) or out_dir/<label> (several,
+    e.g. gravity on and off); ValueError when the shards of one label ran with different
+    settings. Returns {label: folder}."""
+    groups: dict[str, list[Path]] = {}
+    for folder in folders:
+        groups.setdefault(sweep_label(folder), []).append(Path(folder))
+    written = {}
+    for label, members in sorted(groups.items()):
+        records, headers = [], []
+        for folder in members:
+            headers.append(json.loads((folder / "results.json").read_text()))
+            for f in sorted((folder / "parts").glob("*.json")):
+                records += json.loads(f.read_text())["records"]
+        keys = {h.get("settings_key") for h in headers}
+        if len(keys) > 1:
+            raise ValueError(f"the runs {[str(f) for f in members]} used different settings "
+                             f"({sorted(map(str, keys))}); only shards of one table merge")
+        header = {k: v for k, v in headers[0].items() if k in HEADER_KEYS}
+        header.update(shard=None, num_shards=len(members), label=label)
+        target = Path(out_dir) if len(groups) == 1 else Path(out_dir) / label.replace("/", "_")
+        write_outputs(records, header, target)
+        written[label] = target
+    return written
+
+
+#: results.json keys that describe the run (copied when shards are merged)
+HEADER_KEYS = ("methods", "controllers", "error_bins_deg", "skipped_methods", "grasp", "split",
+               "shard", "num_shards", "settings_key", "hparams", "physics")
+
+
 def run_eval(cfg, out_dir: Path) -> str:
-    """Run the rollouts of cfg.eval, write the outputs; returns the table and the paths."""
+    """Run the rollouts of cfg.eval (reusing the parts a killed run finished), write the
+    outputs; returns the table and the paths."""
+    from dataclasses import asdict
+
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
 
@@ -231,43 +475,44 @@ def run_eval(cfg, out_dir: Path) -> str:
     if unknown:
         raise ValueError(f"eval.controllers: {sorted(unknown)} have no eval.control.controllers "
                          "config")
+    protocol = Protocol.from_config(ev.get("protocol") or {})
     gripper_cfg = load_gripper_config(ev["gripper"])
     items = select_parts(Path(ev["assets_index"]), ev["split"], int(ev["shard"]),
                          int(ev["num_shards"]), ev.get("max_parts"))
     render = RenderSettings(**ev["render"])
     configure_renderer(render)
     recorder = Recorder(every=int(ev["gif"]["every"])) if ev["gif"]["enabled"] else None
-    records, world = [], None
+    key = settings_key(ev, int(cfg.seed))
+    records, world, resumed = [], None, 0
     for model, part_id in tqdm(items, desc="rollouts", unit="part",
                                disable=not ev["progress"]):
+        done = part_file(out_dir, model.object_id, part_id)
+        if done.is_file() and json.loads(done.read_text()).get("key") == key:
+            records += json.loads(done.read_text())["records"]
+            resumed += 1
+            continue
         if world is None or world.model.object_id != model.object_id:
             world = RolloutWorld(model, rcfg, render)
-        rng = np.random.default_rng([int(cfg.seed), len(records), part_id])
-        records += run_part(world, part_id, ev, methods, gripper_cfg, rcfg, rng, recorder)
+        rng = part_rng(int(cfg.seed), model.object_id, part_id)
+        mine = run_part(world, part_id, ev, methods, gripper_cfg, rcfg, rng, recorder,
+                        protocol)
+        write_json_atomic(done, {"key": key, "records": mine})
+        records += mine
 
-    names = [m.name for m in methods] + [f"oracle_rotated_{a:g}" for a in ev["oracle_rotated_deg"]]
-    controllers = list(ev["controllers"])
-    summary = summarise(records, names, controllers, list(ev["error_bins_deg"]))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    results = {**summary, "parts": len(items), "rollouts": len(records),
-               "skipped_methods": skipped, "grasp": ev["grasp"], "split": ev["split"],
-               "shard": int(ev["shard"]), "num_shards": int(ev["num_shards"]),
-               "wall_time": float(sum(r.get("wall_time", 0.0) for r in records)),
-               "sim_time": float(sum(r.get("sim_time", 0.0) for r in records))}
-    paths = [write_json_atomic(out_dir / "results.json", results),
-             write_bytes_atomic(out_dir / "per_rollout.csv", per_rollout_csv(records).encode()),
-             write_bytes_atomic(out_dir / "table.md",
-                                markdown_table(summary, names, controllers, skipped).encode()),
-             success_rate_plot({c: {k: np.asarray(v, float) for k, v in curve.items()}
-                                for c, curve in summary["success_vs_error"]["curves"].items()},
-                               out_dir / "success_vs_error.png",
-                               title="rollout success vs initial direction error")]
+    names = direction_names(methods, ev["oracle_rotated_deg"])
+    header = {"methods": names, "controllers": list(ev["controllers"]),
+              "error_bins_deg": list(ev["error_bins_deg"]), "skipped_methods": skipped,
+              "grasp": ev["grasp"], "split": ev["split"], "shard": int(ev["shard"]),
+              "num_shards": int(ev["num_shards"]), "settings_key": key,
+              "physics": asdict(rcfg.physics), "resumed_parts": resumed}
+    paths = write_outputs(records, header, out_dir)
     if recorder is not None and recorder.frames:
         paths.append(recorder.save(out_dir / "rollout.gif", fps=float(ev["gif"]["fps"])))
+    summary = json.loads((out_dir / "results.json").read_text())
     for logger in (instantiate(c) for c in (cfg.get("logger") or {}).values()):
         logger.log_metrics({f"rollout/{k}/rate": s["rate"] for k, s in summary["table"].items()
                             if s["rate"] is not None})
         logger.save()
     return ((out_dir / "table.md").read_text()
-            + f"\nvitacman-eval: {len(items)} parts, {len(records)} rollouts; outputs in "
-            + f"{out_dir}: " + ", ".join(Path(p).name for p in paths))
+            + f"\nvitacman-eval: {len(items)} parts ({resumed} resumed), {len(records)} "
+            + f"rollouts; outputs in {out_dir}: " + ", ".join(Path(p).name for p in paths))

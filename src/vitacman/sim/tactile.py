@@ -53,8 +53,8 @@ class SensorSettings:
 class GelSettings:
     """Stiffness and damping of the gel coupling and its slip limits."""
 
-    stiffness: float = 3000.0         # N/m
-    damping: float = 80.0             # N s/m
+    stiffness: float = 10000.0        # N/m
+    damping: float = 146.0            # N s/m
     angular_stiffness: float = 2.0    # N m/rad
     angular_damping: float = 0.05     # N m s/rad
     max_shear: float = 0.003          # m: larger relative displacement at the contact slips
