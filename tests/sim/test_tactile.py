@@ -131,14 +131,14 @@ def test_gel_is_a_spring_damper_at_the_contact_centre():
     handle[:3, 3] = [0.0, 0.0, 0.02]
     gel = GelCoupling(hand, handle, np.array([0.0, 0.0, -0.01]), s)
     moved = handle.copy()
-    moved[:3, 3] += [0.001, -0.002, 0.0]  # the handle lags: offset -(that) at the contact
+    moved[:3, 3] += [0.0005, -0.001, 0.0]  # the handle lags: offset -(that) at the contact
     z = np.zeros(3)
     point, state = gel.wrench(hand, z, z, moved, np.array([0.0, 0.0, 0.01]), z, moved[:3, 3])
-    np.testing.assert_allclose(point, [0.001, -0.002, -0.01])
-    np.testing.assert_allclose(state.force, s.stiffness * np.array([-0.001, 0.002, 0.0])
+    np.testing.assert_allclose(point, [0.0005, -0.001, -0.01])
+    np.testing.assert_allclose(state.force, s.stiffness * np.array([-0.0005, 0.001, 0.0])
                                + s.damping * np.array([0.0, 0.0, -0.01]))
     np.testing.assert_allclose(state.torque, 0.0, atol=1e-12)
-    assert state.shear == pytest.approx(np.sqrt(5) * 1e-3)
+    assert state.shear == pytest.approx(np.sqrt(1.25) * 1e-3)
     assert state.slip_reason(s) == ""
     far = moved.copy()
     far[:3, 3] += [0.004, 0.0, 0.0]
