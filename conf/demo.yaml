@@ -42,7 +42,11 @@ demo:
     dataset_overrides: [dataset=small, dataset.views_per_object=20, dataset.n_shards=1]
     overrides: [eval.diagnose_flow=true]
   rollout:                     # vitacman-eval eval=rollout: every method's direction, Tac-Man and
-    overrides:                 # open loop, plus the true direction rotated by 30 and 60 deg
+    name: rollout              # open loop, plus the true direction rotated by 30 and 60 deg
+    shards: 1                  # > 1: a multirun of this many shards (joblib), merged
+    variants: {}               # more rollout stages: <name>_<key>, with these overrides added
+    partnet: false             # true: also roll out the demo.partnet objects (partnet_<name>)
+    overrides:
       - eval.max_parts=3
       - eval.controllers=[tacman,open_loop]
       - eval.oracle_rotated_deg=[30,60]

@@ -42,6 +42,8 @@ view:                       # vitacman.sim.ViewSettings of the rendered view
   max_points: 16384
   min_visible_points: 100
 gif:
-  enabled: true             # rollout.gif of the first tacman rollout
+  enabled: true             # rollout.gif of the first tacman rollout: the scene and both pads'
+  width: 640                #  markers with their displacement arrows (x5), this many pixels for
+  height: 480               #  the scene, a height / 2 wide column for the pads
   every: 20                 # a frame every this many control ticks
   fps: 10

@@ -66,3 +66,36 @@ def test_a_quiet_stage_logs_to_its_folder_and_shows_the_tail_when_it_fails(tmp_p
     with pytest.raises(StageFailed, match="no_such_category") as err:
         run_stage(bad, tmp_path, {}, quiet=True)
     assert "failed (exit 1)" in str(err.value)
+
+
+def test_rollouts_cpu_shards_its_rollouts_and_adds_the_gravity_off_and_partnet_stages(tmp_path):
+    """experiment=rollouts_cpu: the table_direction_cpu stages, then a two-shard multirun of
+    rollouts (merged by the sweep callback), the same with gravity off, and the PartNet
+    objects' rollouts where their folder exists."""
+    from vitacman.config import compose
+    from vitacman.demo.pipeline import demo_stages, rollout_stage_names
+
+    (tmp_path / "partnet").mkdir()
+    cfg = compose("demo", ["experiment=rollouts_cpu", f"demo.root={tmp_path}",
+                           f"demo.partnet.dir={tmp_path / 'partnet'}"])
+    from omegaconf import OmegaConf
+
+    stages = demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)
+    names = [s.name for s in stages]
+    assert names[:8] == ["assets", "dataset", "train_flownet", "train_flownet_no_normal",
+                         "train_flowbot3d", "select_vitacman", "select_no_normal", "direction"]
+    assert rollout_stage_names(stages) == ["rollouts_cpu", "rollouts_cpu_no_gravity",
+                                           "partnet_rollouts_cpu"]
+    by = {s.name: s for s in stages}
+    for name in ("rollouts_cpu", "rollouts_cpu_no_gravity"):
+        stage = by[name]
+        assert stage.multirun and "eval.shard=range(2)" in stage.overrides
+        assert "eval.num_shards=2" in stage.overrides and "eval.split=test" in stage.overrides
+        assert "eval.max_parts=null" in stage.overrides
+        assert any(o.startswith("eval.methods.vitacman.checkpoint=") for o in stage.overrides)
+    assert "eval.control.physics.gravity=false" in by["rollouts_cpu_no_gravity"].overrides
+    assert "eval.control.physics.gravity=false" not in by["rollouts_cpu"].overrides
+    partnet = by["partnet_rollouts_cpu"]
+    assert not partnet.multirun and "eval.split=null" in partnet.overrides
+    assert f"eval.assets_index={tmp_path / 'partnet_assets' / 'index.json'}" in partnet.overrides
+    assert "rollout" not in names  # the small table_direction_cpu rollout is not rerun here

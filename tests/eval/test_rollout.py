@@ -40,7 +40,8 @@ def test_rollout_eval_writes_consistent_outputs(renderer, tmp_path):
     index = procedural_catalog(tmp_path / "assets", ["table"]).index_json
     cfg = compose("eval", ["eval=rollout", f"eval.assets_index={index}", "eval.max_parts=1",
                            "eval.oracle_rotated_deg=[30]", "eval.controllers=[tacman,open_loop]",
-                           "eval.progress=false", "eval.gif.every=40",
+                           "eval.progress=false", "eval.gif.every=40", "eval.gif.width=320",
+                           "eval.gif.height=240",
                            "eval.control.controllers.tacman.step=5e-4",
                            "eval.control.controllers.open_loop.step=5e-4"])
     out = tmp_path / "out"
@@ -68,6 +69,13 @@ def test_rollout_eval_writes_consistent_outputs(renderer, tmp_path):
     assert (out / "success_vs_error.png").stat().st_size > 1000
     gif = Image.open(out / "rollout.gif")
     assert gif.n_frames > 1 and "rollout.gif" in summary
+    assert gif.size == (320 + 120, 240)  # the scene and, beside it, the two pads
+    arrows = 0
+    for i in range(gif.n_frames):  # red displacement arrows on the pads' column
+        gif.seek(i)
+        pads = np.asarray(gif.convert("RGB"))[:, 320:].astype(int)
+        arrows += int(((pads[..., 0] > 180) & (pads[..., 1] < 90) & (pads[..., 2] < 90)).sum())
+    assert arrows > 0
 
 
 def test_shards_partition_the_objects(tmp_path):
@@ -87,3 +95,55 @@ def test_shards_partition_the_objects(tmp_path):
         select_parts(index, "test", 3, 3, None)
     with pytest.raises(ValueError, match="no 'train' objects"):
         select_parts(index, "train", 0, 1, None)
+
+
+def test_parts_are_taken_round_robin_over_category_and_joint_kind(tmp_path):
+    from vitacman.assets.catalog import procedural_catalog
+    from vitacman.eval.rollout import joint_kind, select_parts
+
+    index = procedural_catalog(tmp_path / "assets", ["door", "oven", "table"], 3).index_json
+    everything = select_parts(index, "test", 0, 1, None)
+    strata = {(m.category, joint_kind(m.part(k))) for m, k in everything}
+    first = select_parts(index, "test", 0, 1, len(strata))  # one of each stratum
+    assert {(m.category, joint_kind(m.part(k))) for m, k in first} == strata
+    assert len(select_parts(index, None, 0, 1, None)) >= len(everything)  # split null: all
+
+
+def test_a_rerun_resumes_every_part_and_merged_shards_equal_one_run(renderer, tmp_path):
+    """Two shards merged give the records of one run; a rerun in a finished folder rolls
+    nothing out again; a run killed after some parts redoes only the missing ones."""
+    from vitacman.assets.catalog import procedural_catalog
+    from vitacman.config import compose
+    from vitacman.eval.rollout import merge_runs, run_eval
+
+    index = procedural_catalog(tmp_path / "assets", ["table"], 2).index_json
+    base = ["eval=rollout", f"eval.assets_index={index}", "eval.max_parts=2",
+            "eval.oracle_rotated_deg=[0]", "eval.controllers=[open_loop]", "eval.progress=false",
+            "eval.gif.enabled=false", "eval.control.max_steps=60", "eval.methods.flowbot3d=null",
+            "eval.methods.no_normal=null", "eval.methods.vitacman=null",
+            "eval.methods.oracle=null", "eval.methods.normal_only=null"]
+
+    def rows(folder):
+        return sorted(csv.DictReader((folder / "per_rollout.csv").open()),
+                      key=lambda r: (r["object_id"], r["part"]))
+
+    whole = tmp_path / "whole"
+    run_eval(compose("eval", base), whole)
+    for i in range(2):
+        run_eval(compose("eval", [*base, f"eval.shard={i}", "eval.num_shards=2"]),
+                 tmp_path / f"shard{i}")
+    merge_runs([tmp_path / "shard0", tmp_path / "shard1"], tmp_path / "merged")
+    drop = ("wall_time",)
+    strip = [{k: v for k, v in r.items() if k not in drop} for r in rows(whole)]
+    assert len(strip) == 2
+    assert [{k: v for k, v in r.items() if k not in drop} for r in rows(tmp_path / "merged")] \
+        == strip
+    merged = json.loads((tmp_path / "merged" / "results.json").read_text())
+    assert merged["parts"] == 2 and merged["num_shards"] == 2
+    summary = run_eval(compose("eval", base), whole)  # nothing left to do
+    assert "2 parts (2 resumed)" in summary
+    first = sorted((whole / "parts").glob("*.json"))[0]
+    first.unlink()  # as if killed before this part finished
+    summary = run_eval(compose("eval", base), whole)
+    assert "2 parts (1 resumed)" in summary and first.is_file()
+    assert [{k: v for k, v in r.items() if k not in drop} for r in rows(whole)] == strip

@@ -38,6 +38,7 @@ from vitacman.sim.tactile import (
     TactileSensor,
     close_on_surface,
     link_surface,
+    pad_markers,
     rotation_vector,
 )
 from vitacman.sim.views import opening_step
@@ -123,12 +124,52 @@ class RolloutResult:
 
 
 class Recorder:
-    """Frames of a rollout from a fixed camera, with a box model of the gripper; `save` writes
-    a looping GIF (Pillow)."""
+    """Frames of a rollout: the scene from a fixed camera (a box model of the gripper) and,
+    beside it, both pads' marker grids with each activated marker's displacement arrow (hand
+    frame, the pad plane: x across the pad, z along the approach; drawn `arrow_gain` times
+    larger) and the controller's mode; `save` writes a looping GIF (Pillow).
 
-    def __init__(self, every: int = 10) -> None:
+    width, height: the scene's pixels (the pads' panels add height // 2 to the width)."""
+
+    def __init__(self, every: int = 10, width: int = 640, height: int = 480,
+                 arrow_gain: float = 5.0) -> None:
         self.every = int(every)
+        self.width, self.height = int(width), int(height)
+        self.arrow_gain = float(arrow_gain)
         self.frames: list[np.ndarray] = []
+
+    def frame(self, scene_rgb: np.ndarray, reference: np.ndarray, side: np.ndarray,
+              markers: np.ndarray, sensor: SensorSettings, caption: str) -> np.ndarray:
+        """One frame (height, width + height // 2, 3) uint8: the scene and the two pads.
+        reference, markers (M, 3): activated markers at grasp and now (hand frame); side (M,)."""
+        from PIL import Image, ImageDraw
+
+        panel = self.height // 2
+        image = Image.new("RGB", (self.width + panel, self.height), (255, 255, 255))
+        image.paste(Image.fromarray(scene_rgb).resize((self.width, self.height)), (0, 0))
+        draw = ImageDraw.Draw(image)
+        grid, grid_side = pad_markers(0.0, sensor)
+        scale = 0.8 * panel / max(sensor.pad_width, sensor.pad_height)
+        for i, s in enumerate((-1.0, 1.0)):
+            cx, cy = self.width + panel / 2, panel * (i + 0.5)
+
+            def pixel(p, cx=cx, cy=cy):  # pad plane (x, z) -> panel pixel
+                return (cx + scale * p[0],
+                        cy + scale * (p[2] + sensor.pad_inset + sensor.pad_height / 2))
+
+            draw.rectangle([self.width + 2, panel * i + 2, self.width + panel - 2,
+                            panel * (i + 1) - 2], outline=(120, 120, 120))
+            draw.text((self.width + 6, panel * i + 4), f"pad {'-+'[i]}y", fill=(0, 0, 0))
+            for g in grid[grid_side == s]:
+                x, y = pixel(g)
+                draw.ellipse([x - 1.5, y - 1.5, x + 1.5, y + 1.5], fill=(190, 190, 190))
+            for r, m in zip(reference[side == s], markers[side == s], strict=True):
+                x0, y0 = pixel(r)
+                x1, y1 = pixel(r + self.arrow_gain * (m - r))
+                draw.ellipse([x0 - 2, y0 - 2, x0 + 2, y0 + 2], fill=(30, 90, 200))
+                draw.line([x0, y0, x1, y1], fill=(220, 40, 40), width=2)
+        draw.text((8, 8), caption, fill=(0, 0, 0))
+        return np.asarray(image)
 
     def save(self, path: str | Path, fps: float = 10.0) -> Path:
         from PIL import Image
@@ -155,6 +196,7 @@ class RolloutWorld:
         self.qpos_index = [joints.index(p.joint_name) for p in model.movable_parts]
         self.joints = {j.name: j for j in self.scene.articulation.get_active_joints()}
         self._gripper_actor = None
+        self._video_camera = None
 
     def part_qpos(self, part_id: int) -> float:
         return float(self.scene.articulation.get_qpos()[self.qpos_index[part_id - 1]])
@@ -178,6 +220,21 @@ class RolloutWorld:
                                                                                 1.0]))
             self._gripper_actor = builder.build_kinematic(name="gripper")
         self._gripper_actor.set_pose(sapien.Pose(T_world_hand.astype(np.float32)))
+
+    def video_rgb(self, width: int, height: int) -> np.ndarray:
+        """(height, width, 3) uint8 from `camera_pose` (a camera of its own, made once)."""
+        import sapien
+
+        from vitacman.sim.scene import CV_TO_SAPIEN
+
+        if self._video_camera is None:
+            self._video_camera = self.scene.scene.add_camera("video", width, height,
+                                                             np.deg2rad(50.0), 0.01, 10.0)
+        self._video_camera.entity.set_pose(sapien.Pose(self.camera_pose() @ CV_TO_SAPIEN))
+        self.scene.scene.update_render()
+        self._video_camera.take_picture()
+        rgb = self._video_camera.get_picture("Color")[..., :3]
+        return np.clip(rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
     def camera_pose(self) -> np.ndarray:
         """A fixed camera in front, to the left and above the object."""
@@ -252,10 +309,20 @@ def run_rollout(model: ObjectModel | RolloutWorld, part_id: int, T_world_hand: n
     dt_control = dt * substeps
     com_local = link.cmass_local_pose.p.astype(np.float64)
     zero = np.zeros(3, np.float32)
+    def record(reading: np.ndarray, step: int) -> None:
+        world.show_gripper(gripper, width, T_hand)
+        seconds = step / config.physics.control_hz
+        caption = (f"{controller} ({getattr(ctrl, 'mode', '')})  t = {seconds:.1f} s  opening "
+                   f"{result.opening / target if target else 0.0:.0%} of the target")
+        recorder.frames.append(recorder.frame(world.video_rgb(recorder.width, recorder.height),
+                                              sensor.reference, contact.side, reading,
+                                              config.sensor, caption))
+
     for step in range(config.max_steps):
+        reading = sensor.read(T_hand, T_handle)
         if recorder is not None and step % recorder.every == 0:
-            _record(world, recorder, gripper, width, T_hand)
-        T_new = ctrl.step(sensor.read(T_hand, T_handle)).copy()
+            record(reading, step)
+        T_new = ctrl.step(reading).copy()
         if ctrl.failure:
             result.reason = ctrl.failure
             break
@@ -290,15 +357,9 @@ def run_rollout(model: ObjectModel | RolloutWorld, part_id: int, T_world_hand: n
     else:
         result.reason = f"step budget: {config.max_steps} ticks without reaching the target"
     if recorder is not None:
-        _record(world, recorder, gripper, width, T_hand)
+        record(sensor.read(T_hand, T_handle), result.steps)
     result.recoveries = ctrl.recoveries
     result.opening_fraction = result.opening / room if room > 0 else 0.0
     result.sim_time = result.steps * dt_control
     result.wall_time = time.perf_counter() - start
     return result
-
-
-def _record(world: RolloutWorld, recorder: Recorder, gripper: GripperModel, width: float,
-            T_world_hand: np.ndarray) -> None:
-    world.show_gripper(gripper, width, T_world_hand)
-    recorder.frames.append(world.scene.render(world.camera_pose())["rgb"])

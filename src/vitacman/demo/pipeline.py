@@ -9,6 +9,9 @@ Stages (folders under `demo.root`, each a cached `Stage`):
   direction              the direction table on the held-out categories: five methods,
                          paired one-sided tests, violin plot
   rollout                tactile rollouts from each method's direction, Tac-Man and open loop
+                         (`demo.rollout.name`; `shards` > 1: a multirun of shards merged into
+                         one table; `variants`: more such stages, e.g. gravity off; `partnet`:
+                         the PartNet-Mobility objects rolled out too)
   partnet_*              where `demo.partnet.dir` holds PartNet-Mobility objects: their index,
                          their rendered views and the direction table of the same nets on them
 then `report.md` / `report.html` in `demo.root`.
@@ -90,14 +93,41 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
          *method_overrides, *chosen, *_listed(demo["direction"]["overrides"])),
         ("results.json", "table.md", "violin.png"), after=("dataset", *trained, *studies),
         title="Direction estimation on held-out categories"))
-    stages.append(Stage(
-        "rollout", "eval",
-        (f"seed={seed}", "eval=rollout", f"eval.assets_index={index}",
-         *method_overrides, *chosen, *_listed(demo["rollout"]["overrides"])),
-        ("results.json", "table.md"), after=("assets", *trained, *studies),
-        title="Tactile rollouts"))
+    stages += rollout_stages(demo, seed, index, "test", [*method_overrides, *chosen],
+                             ("assets", *trained, *studies))
     return stages + partnet_stages(demo, seed, [*method_overrides, *chosen],
                                    (*trained, *studies))
+
+
+def rollout_stages(demo: Mapping, seed: int, index: Path, split: str,
+                   method_overrides: Sequence[str], after: Sequence[str],
+                   prefix: str = "") -> list[Stage]:
+    """The rollout stage `demo.rollout.name` and one per `demo.rollout.variants` entry
+    (`<name>_<variant>`, its overrides added), on `split` of `index`; with `shards` > 1 each
+    is a multirun of that many shards (joblib, one process per shard) merged into one table."""
+    rollout = demo["rollout"]
+    shards = int(rollout.get("shards") or 1)
+    variants = {"": [], **{f"_{k}": v for k, v in (rollout.get("variants") or {}).items()}}
+    stages = []
+    for suffix, extra in variants.items():
+        sharding = ([f"eval.shard=range({shards})", f"eval.num_shards={shards}",
+                     "hydra/launcher=joblib", f"hydra.launcher.n_jobs={shards}"]
+                    if shards > 1 else [])
+        stages.append(Stage(
+            f"{prefix}{rollout.get('name', 'rollout')}{suffix}", "eval",
+            (f"seed={seed}", "eval=rollout", f"eval.assets_index={index}",
+             f"eval.split={split}", *method_overrides, *_listed(rollout["overrides"]),
+             *_listed(extra), *sharding),
+            ("results.json", "table.md"), after=tuple(after),
+            title=f"Tactile rollouts{' (' + suffix[1:] + ')' if suffix else ''}"
+                  f"{' on PartNet-Mobility objects' if prefix else ''}",
+            multirun=shards > 1))
+    return stages
+
+
+def rollout_stage_names(stages: Sequence[Stage]) -> list[str]:
+    """The rollout stages of a stage list (their entry point reads eval=rollout)."""
+    return [s.name for s in stages if "eval=rollout" in s.overrides]
 
 
 def partnet_stages(demo: Mapping, seed: int, method_overrides: Sequence[str],
@@ -110,6 +140,12 @@ def partnet_stages(demo: Mapping, seed: int, method_overrides: Sequence[str],
     if not folder or not Path(folder).is_dir():
         return []
     root = Path(demo["root"])
+    partnet_index = root / "partnet_assets" / "index.json"
+    rollouts = (rollout_stages({**demo, "rollout": {**demo["rollout"], "shards": 1,
+                                                   "variants": {}}},
+                               seed, partnet_index, "null", method_overrides,
+                               ("partnet_assets", *after), prefix="partnet_")
+                if demo["rollout"].get("partnet") else [])
     return [
         Stage("partnet_assets", "assets",
               (f"seed={seed}", "assets.source=partnet_mobility", f"assets.partnet_dir={folder}",
@@ -126,6 +162,7 @@ def partnet_stages(demo: Mapping, seed: int, method_overrides: Sequence[str],
                *_listed(partnet.get("overrides"))),
               ("results.json", "table.md"), after=("partnet_dataset", *after),
               title="Direction estimation on PartNet-Mobility objects"),
+        *rollouts,
     ]
 
 
@@ -155,5 +192,5 @@ def run_demo(cfg: DictConfig, log=print) -> DemoResult:
                            quiet=bool(demo.get("quiet", False)))
         keys[stage.name] = record.key
         records.append(record)
-    md, html = write_report(root, records, demo)
+    md, html = write_report(root, records, demo, rollout_stage_names(stages))
     return DemoResult(root, records, md, html, time.perf_counter() - start)

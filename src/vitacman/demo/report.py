@@ -133,7 +133,9 @@ def _rollout_section(record: StageRecord, root: Path) -> list[str]:
     return [(record.folder / "table.md").read_text().strip(), ""] + _images(record.folder, root)
 
 
-def report_markdown(root: Path, records: Sequence[StageRecord], demo: Mapping) -> str:
+def report_markdown(root: Path, records: Sequence[StageRecord], demo: Mapping,
+                    rollouts: Sequence[str] = ("rollout",)) -> str:
+    """The report of a run's stage records; `rollouts`: the names of its rollout stages."""
     by_name = {r.name: r for r in records}
     total = sum(r.seconds for r in records)
     lines = ["# Vi-TacMan demo report", "",
@@ -157,11 +159,17 @@ def report_markdown(root: Path, records: Sequence[StageRecord], demo: Mapping) -
     if "direction" in by_name:
         lines += ["", "## Direction estimation (held-out categories)", "",
                   *_direction_section(by_name["direction"], root)]
-    if "rollout" in by_name:
-        lines += ["", "## Tactile rollouts", "", *_rollout_section(by_name["rollout"], root)]
+    for name in rollouts:
+        if name in by_name and not name.startswith("partnet_"):
+            lines += ["", f"## {by_name[name].title}", "",
+                      *_rollout_section(by_name[name], root)]
     if "partnet_direction" in by_name:
         lines += ["", "## Direction estimation on real PartNet-Mobility objects", "",
                   *_direction_section(by_name["partnet_direction"], root)]
+    for name in rollouts:
+        if name in by_name and name.startswith("partnet_"):
+            lines += ["", f"## {by_name[name].title}", "",
+                      *_rollout_section(by_name[name], root)]
     lines += ["", "## Configuration", "", "```yaml",
               OmegaConf.to_yaml({"demo": dict(demo)}).strip(), "```", ""]
     return "\n".join(lines)
@@ -224,9 +232,10 @@ def markdown_to_html(markdown: str, root: Path) -> str:
             f"</title><style>{style}</style></head><body>" + "\n".join(out) + "</body></html>")
 
 
-def write_report(root: Path, records: Sequence[StageRecord], demo: Mapping) -> tuple[Path, Path]:
+def write_report(root: Path, records: Sequence[StageRecord], demo: Mapping,
+                 rollouts: Sequence[str] = ("rollout",)) -> tuple[Path, Path]:
     """report.md and report.html in `root` (atomic writes)."""
-    markdown = report_markdown(root, records, demo)
+    markdown = report_markdown(root, records, demo, rollouts)
     md = write_bytes_atomic(root / "report.md", markdown.encode())
     page = write_bytes_atomic(root / "report.html", markdown_to_html(markdown, root).encode())
     return md, page

@@ -200,6 +200,8 @@ def run_part(world: RolloutWorld, part_id: int, cfg: Mapping, methods: list, gri
     T_cam_world = np.linalg.inv(T_world_cam)
     if view is None:
         where = "no_view"
+    elif T_world_hand is None and not (view["movable"] == part_id).any():
+        where = "too_few_points"  # no grasp and none of the part's points: nothing to score
     else:  # the protocol's set, at the grasp point (the movable centroid without a grasp)
         g_world = (T_world_hand[:3, 3] if T_world_hand is not None else
                    T_world_cam[:3, :3] @ view["points"][view["movable"] == part_id].mean(0)
@@ -207,7 +209,7 @@ def run_part(world: RolloutWorld, part_id: int, cfg: Mapping, methods: list, gri
         truth = joint_direction(part.joint_type, joint["axis"], joint["origin"], g_world, sign)
         g_cam = T_cam_world[:3, :3] @ g_world + T_cam_world[:3, 3]
         where = part_set(view, part_id, T_cam_world[:3, :3] @ truth, g_cam, part.semantic,
-                         protocol) if (view["movable"] == part_id).any() else "too_few_points"
+                         protocol)
     if not reason:
         directions = initial_directions(view, part_id, g_cam, methods, truth,
                                         list(cfg["oracle_rotated_deg"]), T_world_cam, rng)
@@ -481,7 +483,9 @@ def run_eval(cfg, out_dir: Path) -> str:
                          int(ev["num_shards"]), ev.get("max_parts"))
     render = RenderSettings(**ev["render"])
     configure_renderer(render)
-    recorder = Recorder(every=int(ev["gif"]["every"])) if ev["gif"]["enabled"] else None
+    gif = ev["gif"]
+    recorder = (Recorder(int(gif["every"]), int(gif["width"]), int(gif["height"]))
+                if gif["enabled"] else None)
     key = settings_key(ev, int(cfg.seed))
     records, world, resumed = [], None, 0
     for model, part_id in tqdm(items, desc="rollouts", unit="part",
