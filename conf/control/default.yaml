@@ -5,8 +5,10 @@ physics:
   control_hz: 50.0            # controller rate
   substeps: 10                # PhysX steps per control tick (timestep 1 / (50 * 10) s)
   gravity: true               # SAPIEN's -9.81 z on the object's links
-  gravity_balance: 1.0        # revolute closing spring against gravity, x m g r |axis x z|
-                              #  (>= 1 holds a drop-down door shut, 0 lets it fall open)
+  gravity_balance: 1.0        # revolute parts sprung against gravity (0: a drop-down door
+  balance: counterbalance     #  falls open): counterbalance = -balance x gravity's torque, the
+                              #  door stays where it is left; linear = a closing spring of
+                              #  balance x m g r |axis x z| (vitacman.control.physics)
   part_mass: 4.0              # kg per movable part (links rescaled, inertia too); null = density
   revolute_stiffness: 0.0     # N m/rad, closing spring towards the closed state (soft-close)
   prismatic_stiffness: 0.0    # N/m

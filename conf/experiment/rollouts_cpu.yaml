@@ -5,8 +5,10 @@
 # commands), then every movable part of the held-out categories (78 on seed 0's objects), each
 # rolled out from every method's direction (the CPU-scale checkpoints and
 # the estimator settings chosen on val) and from the truth rotated by 0, 15, ..., 90 deg, under
-# Tac-Man, open loop and the oracle controller; gravity on (drop-down doors sprung shut), in two
-# shards merged into one table; the same with gravity off; and the PartNet-Mobility object(s). Results and times: docs/results/rollouts_cpu.md.
+# Tac-Man, open loop and the oracle controller; gravity on (drop-down doors counterbalanced), in
+# two shards merged into one table; the same with gravity off and with drop-down doors on a
+# linear closing spring; and the PartNet-Mobility object(s). Results and times:
+# docs/results/rollouts_cpu.md.
 defaults:
   - table_direction_cpu
 
@@ -29,3 +31,5 @@ demo:
     variants:
       no_gravity:
         - eval.control.physics.gravity=false
+      linear_spring:                                 # drop-down doors on a linear spring that
+        - eval.control.physics.balance=linear        #  resists more the farther they open

@@ -93,7 +93,10 @@ def test_open_loop_opens_the_drawer_from_the_exact_direction(worlds):
     assert r.initial_error_deg < 1.0 and r.opening >= r.target
 
 
-def test_the_drop_down_door_is_held_shut_by_its_spring_and_falls_without(worlds):
+@pytest.mark.parametrize("balance", ["counterbalance", "linear"])
+def test_the_drop_down_door_is_held_by_its_spring_and_falls_without(worlds, balance):
+    """Left ajar by 3 deg for 1 s: sprung either way it does not open further (within 0.3
+    deg); without a spring it falls open."""
     from vitacman.control import RolloutConfig, RolloutWorld
     from vitacman.control.physics import PhysicsSettings
     from vitacman.sim import closed_state
@@ -102,16 +105,16 @@ def test_the_drop_down_door_is_held_shut_by_its_spring_and_falls_without(worlds)
     part = model.part(1)
     sign = 1.0 if abs(part.upper) >= abs(part.lower) else -1.0
     opened = {}
-    for balance in (1.0, 0.0):
+    for strength in (1.0, 0.0):
         world = RolloutWorld(model, RolloutConfig(physics=PhysicsSettings(
-            gravity=True, gravity_balance=balance)))
+            gravity=True, gravity_balance=strength, balance=balance)))
         q = closed_state(model)
-        q[0] += sign * 0.05  # ajar by 3 deg
+        q[0] += sign * 0.05
         world.physics.reset(q)
-        for _ in range(500):  # 1 s
+        for _ in range(500):
             world.physics.step()
-        opened[balance] = sign * (world.part_qpos(1) - closed_state(model)[0])
-    assert opened[1.0] < 0.05 and opened[0.0] > 0.5, opened
+        opened[strength] = sign * (world.part_qpos(1) - closed_state(model)[0])
+    assert opened[1.0] < 0.055 and opened[0.0] > 0.5, opened
 
 
 def test_oracle_follows_the_drawer(worlds):

@@ -85,6 +85,7 @@ def test_rollouts_cpu_shards_its_rollouts_and_adds_the_gravity_off_and_partnet_s
     assert names[:8] == ["assets", "dataset", "train_flownet", "train_flownet_no_normal",
                          "train_flowbot3d", "select_vitacman", "select_no_normal", "direction"]
     assert rollout_stage_names(stages) == ["rollouts_cpu", "rollouts_cpu_no_gravity",
+                                           "rollouts_cpu_linear_spring",
                                            "partnet_rollouts_cpu"]
     by = {s.name: s for s in stages}
     for name in ("rollouts_cpu", "rollouts_cpu_no_gravity"):

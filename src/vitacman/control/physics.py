@@ -2,13 +2,20 @@
 
 World frame = the object frame (z up, fixed root). The object's links do not collide with
 each other (nothing else is in the scene; the joint limits bound the motion). Every active
-joint is a PhysX joint drive towards its closed state: a closing spring (stiffness) and viscous
-damping. A revolute joint's spring is `revolute_stiffness` plus, with gravity on,
-`gravity_balance` times the steepest gradient of gravity's torque about its axis,
-m g r |a x z| (m the part's mass, r its centre of mass's distance from the axis, a the axis):
-the spring that keeps a drop-down oven or dishwasher door shut, as real ones are sprung; it is
-zero for a vertical hinge. A Coulomb friction, regularised as F * tanh(qvel /
+joint is a PhysX joint drive towards its closed state: a closing spring (`*_stiffness`, 0 by
+default) and viscous damping. A Coulomb friction, regularised as F * tanh(qvel /
 friction_velocity), is applied as a joint force each substep.
+
+With gravity on, each revolute part is balanced against it as real drop-down oven and
+dishwasher doors are sprung (`balance`):
+  counterbalance  a joint force of -gravity_balance x gravity's torque about the axis, from the
+                  part's centre of mass each substep: at 1.0 the door stays where it is left at
+                  every angle (the adjustment manufacturers prescribe for balance springs); below
+                  1 it falls open, above 1 it closes by itself.
+  linear          a linear closing spring of gravity_balance x m g r |a x z| (m the part's mass,
+                  r its centre of mass's distance from the axis a): it holds the door shut at
+                  1.0, and resists more the farther it opens (m g r (q - sin q) at 1.0).
+Both are zero for a vertical hinge.
 """
 
 from __future__ import annotations
@@ -26,9 +33,8 @@ GRAVITY = 9.81  # m/s^2, SAPIEN's default, along -z
 @dataclass(frozen=True)
 class PhysicsSettings:
     """control_hz: controller rate; substeps: physics steps per control step; gravity: SAPIEN's
-    9.81 m/s^2 along -z on the object's links; gravity_balance: the closing spring of a
-    revolute joint against gravity, in units of gravity's steepest torque gradient (> 1 holds a
-    drop-down door shut; 0: it falls open by itself); part_mass (kg):
+    9.81 m/s^2 along -z on the object's links; gravity_balance and balance: how revolute parts
+    are sprung against gravity (see the module; 0: a drop-down door falls open); part_mass (kg):
     each movable part's links rescaled (mass and inertia) to this total, None keeps the
     simulator's density-based mass; stiffness (N m/rad | N/m, towards the closed state),
     damping (N m s/rad | N s/m) and friction (N m | N) per joint type; friction_velocity: the
@@ -38,6 +44,7 @@ class PhysicsSettings:
     substeps: int = 10
     gravity: bool = True
     gravity_balance: float = 1.0
+    balance: str = "counterbalance"
     part_mass: float | None = 4.0
     revolute_stiffness: float = 0.0
     prismatic_stiffness: float = 0.0
@@ -55,6 +62,9 @@ class PhysicsSettings:
                self.gravity_balance) < 0 or self.friction_velocity <= 0:
             raise ValueError(f"PhysicsSettings: stiffness, gravity_balance, damping and "
                              f"friction must be >= 0: {self}")
+        if self.balance not in ("counterbalance", "linear"):
+            raise ValueError(f"PhysicsSettings.balance must be counterbalance or linear, got "
+                             f"{self.balance!r}")
         if self.part_mass is not None and self.part_mass <= 0:
             raise ValueError(f"PhysicsSettings.part_mass must be positive or null: {self}")
 
@@ -90,15 +100,22 @@ class ObjectPhysics:
         parts = {p.joint_name: p for p in scene.model.movable_parts}
         closed = dict(zip((p.joint_name for p in scene.model.movable_parts),
                           closed_state(scene.model), strict=True))
+        balanced = settings.gravity and settings.gravity_balance > 0
+        #: (active joint index, joint, links, masses) of the counterbalanced revolute parts
+        self._counterbalanced = []
         self.stiffness = {}
-        for joint, t in zip(joints, types, strict=True):
+        for i, (joint, t) in enumerate(zip(joints, types, strict=True)):
             if t == "prismatic":
                 stiffness, damping = settings.prismatic_stiffness, settings.prismatic_damping
             else:
                 stiffness, damping = settings.revolute_stiffness, settings.revolute_damping
-                if settings.gravity and joint.name in parts:
+                if balanced and joint.name in parts and settings.balance == "linear":
                     stiffness += settings.gravity_balance * self.gravity_gradient(joint,
                                                                                   parts[joint.name])
+                elif balanced and joint.name in parts:
+                    links = [scene.links[n] for n in parts[joint.name].links]
+                    self._counterbalanced.append(
+                        (i, joint, links, np.array([link.mass for link in links], np.float64)))
             self.stiffness[joint.name] = stiffness
             joint.set_friction(0.0)
             joint.set_drive_properties(stiffness, damping)
@@ -119,6 +136,18 @@ class ObjectPhysics:
         r = np.linalg.norm(offset - (offset @ axis) * axis)
         return float(masses.sum() * GRAVITY * r * np.linalg.norm(np.cross(axis, [0, 0, 1.0])))
 
+    def gravity_torques(self) -> np.ndarray:
+        """(J,) gravity's generalised force on each active joint (N m about +q), counterbalanced
+        joints only (zero elsewhere), in the current state."""
+        tau = np.zeros(len(self._friction))
+        for i, joint, links, masses in self._counterbalanced:
+            T = joint.get_global_pose().to_transformation_matrix().astype(np.float64)
+            coms = np.array([(link.entity_pose * link.cmass_local_pose).p for link in links],
+                            np.float64)
+            weight = np.array([0.0, 0.0, -GRAVITY * masses.sum()])
+            tau[i] = T[:3, 0] @ np.cross(masses @ coms / masses.sum() - T[:3, 3], weight)
+        return tau
+
     def reset(self, qpos: np.ndarray) -> None:
         """Joint state (K,) in part order, at rest."""
         self.scene.set_qpos(qpos)
@@ -130,6 +159,8 @@ class ObjectPhysics:
         """One physics step with the joint friction of the current velocities."""
         art = self.scene.articulation
         qvel = art.get_qvel().astype(np.float64)
-        art.set_qf((-self._friction * np.tanh(qvel / self.settings.friction_velocity))
-                   .astype(np.float32))
+        qf = -self._friction * np.tanh(qvel / self.settings.friction_velocity)
+        if self._counterbalanced:
+            qf -= self.settings.gravity_balance * self.gravity_torques()
+        art.set_qf(qf.astype(np.float32))
         self.scene.scene.step()
