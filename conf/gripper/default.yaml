@@ -19,6 +19,8 @@ width_resolution: 1.0e-4     # bisection stops at this bracket
 normal_radius: 0.06          # surface normals this close to the handle give the approach
 min_surface_normals: 10      # fewer there -> the nearest this many
 min_enclosed_points: 3       # handle points that must lie between the fingers
+contact_depth: 0.001         # ... and at least this far behind the fingertips (held by the pads,
+                             #  not grazed at the handle's front)
 weight_by_facing: true       # weight the holdable centroid by max(0, -n . approach)
 snap_to_handle: true         # move g along the approach onto the handle's surface
 mode_window_deg: 20.0        # mean-shift window of the surface-normal modes (approach axes)

@@ -151,6 +151,54 @@ def test_boxed_in_handle_has_no_grasp_rather_than_a_colliding_one():
     assert grasp(raycast(door(bar_handle(thickness=0.015, along="y")))).valid
 
 
+def test_knob_under_an_overhang_is_held_between_the_pads_not_grazed_at_its_front():
+    # a knob 2 mm below a fixed overhang whose front is 6 mm behind the knob's front face (a
+    # drawer knob under a tabletop): closing across the overhang admits the fingertips only
+    # up to the knob's front (the margin, 5.4 mm here, keeps them off the overhang), where the
+    # pads would close on air; the grasp must close along the overhang instead, with the knob
+    # between the pads (a table_0008 rollout failure)
+    radius, cap, stem, centre = 0.018, 0.02, 0.015, (0.05, 0.0)
+    front = 0.8 - stem - cap  # the knob's front face (object z; the camera looks along +z)
+    overhang = Box((-0.1, -radius - 0.002 - 0.03, front + 0.006),
+                   (0.2, -radius - 0.002, 0.8), "body")  # above the knob (image y is down)
+    scene = raycast(door([*knob(radius=radius, cap=cap, stem=stem, centre=centre), overhang]))
+    r = grasp(scene)
+    assert r.valid, r.reason
+    assert_collision_free(scene, r)
+    assert abs(r.T_cam_gripper[:3, 1] @ [0.0, 1.0, 0.0]) < math.sin(math.radians(10.0))
+    # the fingertips are past the knob's front by contact_depth or more, and that many
+    # handle points lie inside the finger boxes' extent between the fingers
+    assert r.depth >= SETTINGS.contact_depth
+    T_inv = np.linalg.inv(r.T_cam_gripper)
+    q = scene["points"][scene["holdable"]] @ T_inv[:3, :3].T + T_inv[:3, 3]
+    held = ((np.abs(q[:, 0]) <= GRIPPER.finger_height / 2) & (np.abs(q[:, 1]) < r.width / 2)
+            & (q[:, 2] >= -GRIPPER.finger_length) & (q[:, 2] <= -SETTINGS.contact_depth))
+    assert held.sum() >= SETTINGS.min_enclosed_points
+    front_cam = np.array([centre[0], centre[1], front])  # identity camera: object = camera
+    assert (T_inv[:3, :3] @ front_cam + T_inv[:3, 3])[2] <= -SETTINGS.contact_depth
+    with pytest.raises(ValueError, match="contact_depth"):
+        GraspSettings(contact_depth=-0.001)
+
+
+@pytest.mark.parametrize("gap", [0.003, 0.03])
+def test_edge_pull_flush_under_an_overhang_has_no_grasp_and_the_reason_says_where(gap):
+    # a 13 mm lip 16 mm off the door, `gap` below a fixed slab whose front is 23 mm in front
+    # of the lip's front (a drawer's edge pull under a tabletop, table_0003): 3 mm leaves no
+    # room for a finger above it, 3 cm does
+    handle = Box((-0.038, -0.2, 0.784), (0.038, -0.187, 0.8), "handle")
+    overhang = Box((-0.3, -0.26, 0.761), (0.3, -0.2 - gap, 0.83), "body")
+    scene = raycast(door([handle, overhang]), look_at((0.0, -0.19, 0.0), (0.0, -0.19, 0.8)))
+    r = grasp(scene)
+    if gap > 0.01:
+        assert r.valid, r.reason
+        assert_collision_free(scene, r)
+        return
+    assert not r.valid and r.T_cam_gripper is None
+    assert "surface lies between the fingertips" in r.reason
+    assert "23.0 mm in front of the handle's front (an overhang?)" in r.reason
+    assert f"a finger needs {(GRIPPER.finger_thickness + r.margin) * 1000:.1f} mm" in r.reason
+
+
 @pytest.mark.parametrize("home_deg", [80.0, 100.0])
 def test_symmetry_picks_the_pose_nearer_home(bar_scene, home_deg):
     # the feasible minimal-width rotations close along the camera x axis (bar along y); the two
@@ -314,7 +362,7 @@ def test_edge_pull_flush_with_the_door_edge_is_approached_from_the_front():
     assert_collision_free(scene, r)
     # with the top face as the only approach there is no grasp, and the reason says why
     r_top = grasp(scene, settings=GraspSettings(max_approaches=1))
-    assert not r_top.valid and "surface lies between the fingertips" in r_top.reason
+    assert not r_top.valid and "no room for the fingertips" in r_top.reason  # lip flush with it
 
 
 def test_result_as_dict_is_json_and_part_helper_checks_the_id(bar_scene):

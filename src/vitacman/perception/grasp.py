@@ -25,16 +25,20 @@ Algorithm (`select_grasp`):
    (`margin` + `spacing_margin` x the handle's point spacing).
 4. A width is clear when no point is inside a finger box, no non-handle point lies between
    the fingers (closing would grasp it), the palm is clear and at least `min_enclosed_points`
-   handle points lie between the fingers. The approach state at each (rotation, depth) is
-   the widest opening (up to `max_opening`) that keeps every non-handle point outside the
-   gripper; per rotation the depth is the deepest one whose approach state is clear (the
-   insertion backed off until the fingers clear the surface, and the fingertips stay a
-   margin short of the plane of the approach face, seen or hidden under the handle), and the
-   width the smallest clear opening found below it by bisection (to `width_resolution`),
-   checked once more at the returned value.
+   handle points are held: between the fingers and at least `contact_depth` behind the
+   fingertips (not in the margin beyond them), so that the pads overlap the handle
+   (fingertips stopped at the handle's front face would close on air).
+   The approach state at each (rotation, depth) is the widest opening (up to `max_opening`)
+   that keeps every non-handle point outside the gripper; per rotation the depth is the
+   deepest one whose approach state is clear (the insertion backed off until the fingers
+   clear the surface, and the fingertips stay a margin short of the plane of the approach
+   face, seen or hidden under the handle), and the width the smallest clear opening found
+   below it by bisection (to `width_resolution`), checked once more at the returned value.
 5. Among feasible rotations: widths within `width_tolerance` of the smallest, then the
    geodesic distance of the pose (or of its pi-flipped twin) to `home_orientation`.
-A grasp that collides is never returned: no feasible rotation gives `valid=False` and a reason.
+A grasp that collides is never returned: no feasible rotation gives `valid=False` and a reason
+(where a surface blocks the fingers at every rotation: the best room beside the grasp point
+against the finger's need, and where that surface lies, e.g. an overhang in front of the handle).
 """
 
 from __future__ import annotations
@@ -73,7 +77,10 @@ class GraspSettings:
     width_resolution: bisection stops when the bracket is this narrow;
     normal_radius: surface normals within this distance of the holdable centroid give the
     approach; min_surface_normals: fewer than this there -> the nearest this many;
-    min_enclosed_points: handle points that must lie between the fingers;
+    min_enclosed_points: handle points that must lie between the fingers (held);
+    contact_depth: a handle point between the fingers is held only this far or more behind
+    the fingertips: the pads must overlap the handle along the approach, not stop at (or a
+    margin short of) its front face (the sensor's pads start 1 mm behind the fingertips);
     weight_by_facing: weight the holdable centroid by max(0, -n . approach);
     snap_to_handle: move g along the approach to the front-most holdable point on its line
     (laterally within 1.5 point spacings of it, or the nearest): a centroid can lie in the
@@ -95,6 +102,7 @@ class GraspSettings:
     normal_radius: float = 0.06
     min_surface_normals: int = 10
     min_enclosed_points: int = 3
+    contact_depth: float = 0.001
     weight_by_facing: bool = True
     snap_to_handle: bool = True
     mode_window_deg: float = 20.0
@@ -107,7 +115,7 @@ class GraspSettings:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"GraspSettings.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("margin", "width_tolerance", "spacing_margin"):
+        for name in ("margin", "width_tolerance", "spacing_margin", "contact_depth"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"GraspSettings.{name} must be >= 0, got {getattr(self, name)}")
         if self.min_depth > self.approach_depth:
@@ -396,21 +404,25 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
     ax, ay = np.abs(Q[..., 0]), np.abs(Q[..., 1])
     z = Q[..., 2][:, None, :] - depths[None, :, None]  # (K, D, M) z in the gripper frame
     in_slab = (ax <= half_h + m)[:, None, :] & (z >= -L - m) & (z <= m)  # fingers' x/z range
+    # where a handle point between the fingers is held: at least contact_depth behind the
+    # fingertips (the margin beyond them only guards collisions: the pads do not reach there)
+    in_pads = in_slab & (z <= -settings.contact_depth)
     palm_hit = ((ax <= half_ph + m) & (ay <= half_pw + m))[:, None, :] \
         & (z >= -L - gripper.palm_depth - m) & (z <= -L + m)
     palm_hit = palm_hit.any(-1)  # (K, D)
 
-    def check(w, slab, ay_):
+    def check(w, slab, pads, ay_):
         """At opening(s) w (slab.shape[:-1]): a point inside a finger box (grown by the margin),
         a non-handle point between the fingers (closing would grasp it), and the number of
-        handle points between the fingers."""
+        handle points held between the fingers (`pads`: where the pads overlap them)."""
         wv = w[..., None]
         fingers = (slab & (ay_ >= wv / 2 - m) & (ay_ <= wv / 2 + t + m)).any(-1)
-        inside = slab & (ay_ < wv / 2 - m)
-        return fingers, (inside & ~is_hold).any(-1), (inside & is_hold).sum(-1)
+        between = ay_ < wv / 2 - m
+        return (fingers, (slab & between & ~is_hold).any(-1),
+                (pads & between & is_hold).sum(-1))
 
-    def good(w, slab, ay_, palm):
-        fingers, other, enclosed = check(w, slab, ay_)
+    def good(w, slab, pads, ay_, palm):
+        fingers, other, enclosed = check(w, slab, pads, ay_)
         return ~fingers & ~other & ~palm & (enclosed >= settings.min_enclosed_points)
 
     # the widest opening that keeps every non-handle point outside the gripper: the approach
@@ -418,26 +430,29 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
     ay_b = np.broadcast_to(ay[:, None, :], in_slab.shape)
     y_other = np.where(in_slab & ~is_hold, ay_b, np.inf).min(-1, initial=np.inf)  # (K, D)
     w_open = np.minimum(w_max, 2 * (y_other - t - m) - 1e-9)
-    open_ok = (w_open >= 0) & good(np.maximum(w_open, 0.0), in_slab, ay_b, palm_hit)
+    open_ok = (w_open >= 0) & good(np.maximum(w_open, 0.0), in_slab, in_pads, ay_b, palm_hit)
+    plane = math.inf
     if len(face_points):  # fingertips a margin short of the face's plane (median depth)
         plane = float(np.median((face_points - g) @ approach))
         w_open = np.where((depths <= plane - m)[None, :], w_open, -1.0)
         open_ok &= (depths <= plane - m)[None, :]
     feasible = open_ok.any(1)
     if not feasible.any():
+        blocked = _blocked(gripper, m, Q, is_hold, in_slab, ay_b, y_other, depths, plane)
         return _invalid(_why_not(gripper, m, settings, Q, is_hold, w_open, palm_hit,
-                                 check(np.clip(w_open, 0.0, None), in_slab, ay_b)), **common)
+                                 check(np.clip(w_open, 0.0, None), in_slab, in_pads, ay_b),
+                                 blocked), **common)
 
     # per rotation: the deepest depth whose open state is clear, then bisect the width below it
     j = np.argmax(open_ok, axis=1)  # first True = deepest (depths decrease)
     rows = np.arange(K)
-    slab_k, palm_k = in_slab[rows, j], palm_hit[rows, j]  # (K, M), (K,)
+    slab_k, pads_k, palm_k = in_slab[rows, j], in_pads[rows, j], palm_hit[rows, j]
     lo, hi = np.zeros(K), np.where(feasible, w_open[rows, j], 0.0)
     for _ in range(max(1, int(math.ceil(math.log2(w_max / settings.width_resolution))))):
         mid = (lo + hi) / 2
-        ok = good(mid, slab_k, ay, palm_k)
+        ok = good(mid, slab_k, pads_k, ay, palm_k)
         hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
-    final_ok = feasible & good(hi, slab_k, ay, palm_k)  # the returned width itself is clear
+    final_ok = feasible & good(hi, slab_k, pads_k, ay, palm_k)  # the returned width itself is clear
     widths = np.where(final_ok, hi, np.nan)
     depth_k = np.where(final_ok, depths[j], np.nan)
     common.update(widths=widths, depths=depth_k)
@@ -460,8 +475,35 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
                        **common)
 
 
-def _why_not(gripper, m, settings, Q, is_hold, w_open, palm_hit, checks) -> str:
-    """A readable reason when no (rotation, depth) has a clear open state."""
+def _blocked(gripper, m, Q, is_hold, in_slab, ay_b, y_other, depths, plane) -> str:
+    """Why the fingers cannot pass the handle at any (rotation, depth), or "" when some state
+    leaves a finger room: the handle stands too little off its face for the margin, or a
+    surface is nearer the grasp point across the closing axis than a finger needs."""
+    t = gripper.finger_thickness
+    allowed = depths <= plane - m
+    if not allowed.any():
+        return (f"no feasible grasp: the approach face's plane lies {plane * 1000:.1f} mm past "
+                f"the grasp point, less than min_depth + margin ({(depths[-1] + m) * 1000:.1f} "
+                "mm): no room for the fingertips")
+    room = np.where(allowed[None, :], y_other, -np.inf)
+    if float(room.max()) >= t + m:  # some state leaves room: the handle's own span decides
+        return ""
+    k, d = np.unravel_index(int(np.argmax(room)), room.shape)
+    i = int(np.argmin(np.where(in_slab[k, d] & ~is_hold, ay_b[k, d], np.inf)))
+    along = float(Q[k, i, 2])  # the nearest blocking point past the grasp point g (m)
+    where = (f"{-along * 1000:.1f} mm in front of the handle's front (an overhang?)"
+             if along < 0 else f"{along * 1000:.1f} mm past the handle's front "
+             "(min_depth too deep?)")
+    return (f"no feasible grasp: the surface lies between the fingertips at every rotation and "
+            f"depth: at best {float(room.max()) * 1000:.1f} mm of room from the grasp point "
+            f"across the closing axis, a finger needs {(t + m) * 1000:.1f} mm (thickness "
+            f"{t * 1000:.1f} + margin {m * 1000:.1f}); the nearest surface there lies {where}")
+
+
+def _why_not(gripper, m, settings, Q, is_hold, w_open, palm_hit, checks,
+             blocked: str = "") -> str:
+    """A readable reason when no (rotation, depth) has a clear open state; `blocked`: the
+    `_blocked` reason, given where no state leaves a finger room."""
     fingers, other, enclosed = checks
     # the narrowest span of the handle across the closing axis over all rotations
     h_pts = Q[:, is_hold, :]
@@ -472,13 +514,14 @@ def _why_not(gripper, m, settings, Q, is_hold, w_open, palm_hit, checks) -> str:
         return (f"handle too wide for the gripper: it needs an opening of at least "
                 f"{need * 1000:.1f} mm, the gripper opens {gripper.max_opening * 1000:.1f} mm")
     if (w_open < 0).all():
-        return ("no feasible grasp: the surface lies between the fingertips at every rotation "
-                "and depth (min_depth too deep?)")
+        return blocked or ("no feasible grasp: the surface lies between the fingertips at "
+                           "every rotation and depth (min_depth too deep?)")
     if palm_hit.all():
         return "no feasible grasp: the palm collides with the cloud at every rotation and depth"
     if (enclosed < settings.min_enclosed_points).all():
         return (f"no feasible grasp: fewer than {settings.min_enclosed_points} handle points "
-                "between the fingers at every rotation and depth")
+                f"held between the fingers ({settings.contact_depth * 1000:g} mm or more behind "
+                "the fingertips) at every rotation and depth")
     return ("no feasible grasp: the fingers collide with the cloud (or enclose non-handle "
             "points) at every rotation and depth")
 
