@@ -135,3 +135,18 @@ def test_flow_moves_points_onto_the_part_in_a_render_of_the_opened_state(scene_v
         cos = (d * f).sum(1) / np.linalg.norm(f, axis=1)
         half_delta = np.degrees(s["flow_delta"][i]) / 2
         assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < half_delta + 0.2
+
+
+def test_look_at_keeps_the_world_up_at_the_top_of_the_image():
+    """OpenCV axes (x right, y down): from the front (-x, z up) a point above the target is
+    above the image centre, one to the viewer's right (-y) is right of it."""
+    T = sim.look_at(np.array([-2.0, 0.0, 0.0]), np.zeros(3))
+    T_cam_world = np.linalg.inv(T)
+
+    def cam(p):
+        return T_cam_world[:3, :3] @ np.asarray(p, float) + T_cam_world[:3, 3]
+
+    assert cam([0.0, 0.0, 0.5])[1] < 0 and cam([0.0, -0.5, 0.0])[0] > 0
+    assert cam([0.0, 0.0, 0.0])[2] == pytest.approx(2.0)
+    np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)

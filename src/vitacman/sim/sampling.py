@@ -63,7 +63,7 @@ def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarr
     """OpenCV camera -> world pose at `eye` looking at `target` with image-up along `up`."""
     z = np.asarray(target, float) - np.asarray(eye, float)
     z /= np.linalg.norm(z)
-    x = np.cross(z, -np.asarray(up, float))
+    x = np.cross(z, np.asarray(up, float))  # image right; image down = z x right = -up
     if np.linalg.norm(x) < 1e-9:  # looking straight along up: any image orientation
         x = np.cross(z, [1.0, 0.0, 0.0])
     x /= np.linalg.norm(x)
