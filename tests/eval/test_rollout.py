@@ -97,15 +97,19 @@ def test_shards_partition_the_objects(tmp_path):
         select_parts(index, "train", 0, 1, None)
 
 
-def test_parts_are_taken_round_robin_over_category_and_joint_kind(tmp_path):
+def test_parts_are_taken_fronts_first_round_robin_over_category_and_joint_kind(tmp_path):
     from vitacman.assets.catalog import procedural_catalog
+    from vitacman.eval.protocol import FRONTS
     from vitacman.eval.rollout import joint_kind, select_parts
 
     index = procedural_catalog(tmp_path / "assets", ["door", "oven", "table"], 3).index_json
-    everything = select_parts(index, "test", 0, 1, None)
-    strata = {(m.category, joint_kind(m.part(k))) for m, k in everything}
-    first = select_parts(index, "test", 0, 1, len(strata))  # one of each stratum
+    everything = select_parts(index, "test", 0, 1, None, FRONTS)
+    fronts = [(m, k) for m, k in everything if m.part(k).semantic in FRONTS]
+    assert 0 < len(fronts) < len(everything)  # the doors' levers are not fronts
+    strata = {(m.category, joint_kind(m.part(k))) for m, k in fronts}
+    first = select_parts(index, "test", 0, 1, len(strata), FRONTS)  # one front per stratum
     assert {(m.category, joint_kind(m.part(k))) for m, k in first} == strata
+    assert all(m.part(k).semantic in FRONTS for m, k in first)
     assert len(select_parts(index, None, 0, 1, None)) >= len(everything)  # split null: all
 
 

@@ -1,9 +1,10 @@
 """`vitacman-eval eval=rollout`: manipulation success from visual initialisation.
 
 Parts: the movable parts of the split's objects (an assets index from `vitacman-assets`; split
-null: every object), taken round robin over strata (category x joint kind: prismatic, side
-hinge, flap) so that a `max_parts` cut samples every category and joint kind evenly; shard i
-of n takes every n-th part of that order (`eval.shard`, `eval.num_shards`).
+null: every object), the protocol's front classes first, each taken round robin over strata
+(category x joint kind: prismatic, side hinge, flap) so that a `max_parts` cut samples every
+category and joint kind evenly; shard i of n takes every n-th part of that order
+(`eval.shard`, `eval.num_shards`).
 
 For every part, at the closed state: render one view (camera frame: OpenCV), take the grasp
 (`grasp: view` -> the grasp stage on that view, `grasp: handle` -> the ground-truth handle
@@ -87,10 +88,11 @@ def joint_kind(part) -> str:
 
 
 def select_parts(index: Path, split: str | None, shard: int, num_shards: int,
-                 max_parts: int | None) -> list[tuple[object, int]]:
-    """(model, part id) of the split's objects (None: all), round robin over the strata
-    (category, joint kind) in sorted order, cut to max_parts, then this shard's every
-    num_shards-th part; returned sorted by object (one scene per object)."""
+                 max_parts: int | None, fronts: tuple[str, ...] = ()) -> list[tuple[object, int]]:
+    """(model, part id) of the split's objects (None: all): the parts whose semantic is one of
+    `fronts` (the protocol's main-set classes) first, then the others, each round robin over
+    the strata (category, joint kind) in sorted order; cut to max_parts, then this shard's
+    every num_shards-th part; returned sorted by object (one scene per object)."""
     if not Path(index).exists():
         raise FileNotFoundError(f"no assets index at {index}: run vitacman-assets (and set "
                                 "eval.assets_index=.../index.json)")
@@ -98,14 +100,18 @@ def select_parts(index: Path, split: str | None, shard: int, num_shards: int,
         raise ValueError(f"eval.shard={shard} must be in [0, eval.num_shards={num_shards})")
     models = sorted((e.model for e in read_index(index) if split is None or e.split == split),
                     key=lambda m: m.object_id)
-    strata: dict[tuple[str, str], list] = {}
+    strata: dict[tuple[bool, str, str], list] = {}
     for m in models:
         for p in m.movable_parts:
-            strata.setdefault((m.category, joint_kind(p)), []).append((m, p.part_id))
+            key = (p.semantic not in fronts, m.category, joint_kind(p))
+            strata.setdefault(key, []).append((m, p.part_id))
     if not strata:
         raise ValueError(f"{index} has no {split!r} objects with movable parts")
-    groups = [strata[k] for k in sorted(strata)]
-    order = [g[i] for i in range(max(map(len, groups))) for g in groups if i < len(g)]
+    order = []
+    for rest in (False, True):
+        groups = [strata[k] for k in sorted(strata) if k[0] == rest]
+        order += [g[i] for i in range(max(map(len, groups), default=0)) for g in groups
+                  if i < len(g)]
     mine = (order[:max_parts] if max_parts else order)[shard::num_shards]
     return sorted(mine, key=lambda item: (item[0].object_id, item[1]))
 
@@ -480,7 +486,7 @@ def run_eval(cfg, out_dir: Path) -> str:
     protocol = Protocol.from_config(ev.get("protocol") or {})
     gripper_cfg = load_gripper_config(ev["gripper"])
     items = select_parts(Path(ev["assets_index"]), ev["split"], int(ev["shard"]),
-                         int(ev["num_shards"]), ev.get("max_parts"))
+                         int(ev["num_shards"]), ev.get("max_parts"), protocol.fronts)
     render = RenderSettings(**ev["render"])
     configure_renderer(render)
     gif = ev["gif"]
