@@ -404,9 +404,10 @@ def _grasp_along(approach, points, finite, holdable, unit, normal_ok, g0, grippe
     ax, ay = np.abs(Q[..., 0]), np.abs(Q[..., 1])
     z = Q[..., 2][:, None, :] - depths[None, :, None]  # (K, D, M) z in the gripper frame
     in_slab = (ax <= half_h + m)[:, None, :] & (z >= -L - m) & (z <= m)  # fingers' x/z range
-    # where a handle point between the fingers is held: at least contact_depth behind the
-    # fingertips (the margin beyond them only guards collisions: the pads do not reach there)
-    in_pads = in_slab & (z <= -settings.contact_depth)
+    # where a handle point between the fingers is held: within the pads' height and at least
+    # contact_depth behind the fingertips (the margin only guards collisions: the pads do not
+    # reach there)
+    in_pads = in_slab & (ax <= half_h)[:, None, :] & (z <= -settings.contact_depth)
     palm_hit = ((ax <= half_ph + m) & (ay <= half_pw + m))[:, None, :] \
         & (z >= -L - gripper.palm_depth - m) & (z <= -L + m)
     palm_hit = palm_hit.any(-1)  # (K, D)
