@@ -74,6 +74,14 @@ class PhysicsSettings:
         return 1.0 / (self.control_hz * self.substeps)
 
 
+def centre_of_mass(links) -> tuple[np.ndarray, float]:
+    """The links' joint centre of mass (3,) in the world frame now, and their total mass."""
+    masses = np.array([link.mass for link in links], np.float64)
+    coms = np.array([(link.entity_pose * link.cmass_local_pose).p for link in links],
+                    np.float64)
+    return masses @ coms / masses.sum(), float(masses.sum())
+
+
 class ObjectPhysics:
     """Applies PhysicsSettings to an ArticulatedScene and steps it."""
 
@@ -101,7 +109,7 @@ class ObjectPhysics:
         closed = dict(zip((p.joint_name for p in scene.model.movable_parts),
                           closed_state(scene.model), strict=True))
         balanced = settings.gravity and settings.gravity_balance > 0
-        #: (active joint index, joint, links, masses) of the counterbalanced revolute parts
+        #: (active joint index, joint, links) of the counterbalanced revolute parts
         self._counterbalanced = []
         self.stiffness = {}
         for i, (joint, t) in enumerate(zip(joints, types, strict=True)):
@@ -113,9 +121,8 @@ class ObjectPhysics:
                     stiffness += settings.gravity_balance * self.gravity_gradient(joint,
                                                                                   parts[joint.name])
                 elif balanced and joint.name in parts:
-                    links = [scene.links[n] for n in parts[joint.name].links]
                     self._counterbalanced.append(
-                        (i, joint, links, np.array([link.mass for link in links], np.float64)))
+                        (i, joint, [scene.links[n] for n in parts[joint.name].links]))
             self.stiffness[joint.name] = stiffness
             joint.set_friction(0.0)
             joint.set_drive_properties(stiffness, damping)
@@ -128,24 +135,19 @@ class ObjectPhysics:
         from the axis (the same in every joint state)."""
         T = joint.get_global_pose().to_transformation_matrix().astype(np.float64)
         axis, origin = T[:3, 0], T[:3, 3]
-        links = [self.scene.links[name] for name in part.links]
-        masses = np.array([link.mass for link in links], np.float64)
-        coms = np.array([(link.entity_pose * link.cmass_local_pose).p for link in links],
-                        np.float64)
-        offset = masses @ coms / masses.sum() - origin
+        com, mass = centre_of_mass([self.scene.links[name] for name in part.links])
+        offset = com - origin
         r = np.linalg.norm(offset - (offset @ axis) * axis)
-        return float(masses.sum() * GRAVITY * r * np.linalg.norm(np.cross(axis, [0, 0, 1.0])))
+        return float(mass * GRAVITY * r * np.linalg.norm(np.cross(axis, [0, 0, 1.0])))
 
     def gravity_torques(self) -> np.ndarray:
         """(J,) gravity's generalised force on each active joint (N m about +q), counterbalanced
         joints only (zero elsewhere), in the current state."""
         tau = np.zeros(len(self._friction))
-        for i, joint, links, masses in self._counterbalanced:
+        for i, joint, links in self._counterbalanced:
             T = joint.get_global_pose().to_transformation_matrix().astype(np.float64)
-            coms = np.array([(link.entity_pose * link.cmass_local_pose).p for link in links],
-                            np.float64)
-            weight = np.array([0.0, 0.0, -GRAVITY * masses.sum()])
-            tau[i] = T[:3, 0] @ np.cross(masses @ coms / masses.sum() - T[:3, 3], weight)
+            com, mass = centre_of_mass(links)
+            tau[i] = T[:3, 0] @ np.cross(com - T[:3, 3], [0.0, 0.0, -GRAVITY * mass])
         return tau
 
     def reset(self, qpos: np.ndarray) -> None:

@@ -42,6 +42,7 @@ from tqdm import tqdm
 
 from vitacman.assets.index import read_index
 from vitacman.control import Recorder, RolloutConfig, RolloutWorld, handle_grasp, run_rollout
+from vitacman.control.physics import centre_of_mass
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.eval.plots import opening_scatter_plot, success_rate_plot
 from vitacman.eval.protocol import MAIN, Protocol, paired_handle_pixels, view_angle_deg
@@ -123,9 +124,7 @@ def hinge_side(world: RolloutWorld, part_id: int, sign: float) -> str:
     if part.joint_type != "revolute":
         return "slide"
     joint = world.joint_world(part_id, sign)
-    links = [world.scene.links[n] for n in part.links]
-    com = np.mean([(link.entity_pose * link.cmass_local_pose).p for link in links], axis=0)
-    offset = com - joint["origin"]
+    offset = centre_of_mass([world.scene.links[n] for n in part.links])[0] - joint["origin"]
     if joint_kind(part) == "side_hinge":
         return "right" if offset[1] > 0 else "left"  # +y is the viewer's left
     return "bottom" if offset[2] > 0 else "top"
