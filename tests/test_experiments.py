@@ -38,6 +38,8 @@ EXPERIMENTS = {
     "table_direction": ("eval", ["eval.progress=false"]),
     "table_direction_paper": ("eval", ["eval.progress=false"]),
     "table_direction_cpu": ("demo", []),  # vitacman-demo's chain, shrunk to the tiny demo's
+    "rollouts_cpu": ("demo", ["demo.rollout.shards=1", "demo.rollout.variants={}",
+                              "demo.rollout.partnet=false"]),  # + its rollout stage, tiny
     "realtime_direction": ("eval", ["eval.progress=false"]),
     "table_detector_paper": ("eval", ["eval.device=cpu", "eval.batch_size=2",
                                       "eval.progress=false", "eval.grid_images=2"]),
@@ -91,8 +93,9 @@ def test_experiment_runs_shrunk(name, tiny_demo, detector_checkpoint, tmp_path):
 
         from vitacman.demo import run_demo
 
-        cfg = tiny_demo_config(demo.root, [f"experiment={name}"])
+        cfg = tiny_demo_config(demo.root, [f"experiment={name}", *shrink])
         assert cfg.task_name == name
+        run_demo(cfg, log=lambda line: None)  # runs only the stages the tiny demo has not
         again = run_demo(cfg, log=lambda line: None)
         assert all(r.reused for r in again.records) and again.report_md.is_file()
         return
