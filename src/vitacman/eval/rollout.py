@@ -282,12 +282,17 @@ def _stats(values: list[float]) -> dict:
             if values else {"mean": None, "median": None})
 
 
-def _controller_stats(rows: list[dict]) -> dict:
+def _outcome_stats(rows: list[dict]) -> dict:
+    """Failure reasons, recoveries (rollouts that ran) and time to success (s) of `rows`."""
     done = [r for r in rows if "opening_fraction" in r]
-    return {"rollouts": len(rows), "successes": sum(bool(r["success"]) for r in rows),
-            "failure_reasons": _reasons(rows),
+    return {"failure_reasons": _reasons(rows),
             "recoveries": _stats([r["recoveries"] for r in done]),
             "time_to_success_s": _stats([r["sim_time"] for r in rows if r["success"]])}
+
+
+def _controller_stats(rows: list[dict]) -> dict:
+    return {"rollouts": len(rows), "successes": sum(bool(r["success"]) for r in rows),
+            **_outcome_stats(rows)}
 
 
 def summarise(records: list[dict], methods: list[str], controllers: list[str],
@@ -306,14 +311,10 @@ def summarise(records: list[dict], methods: list[str], controllers: list[str],
             if (m == ANY_DIRECTION) != (c in DIRECTION_FREE):
                 continue
             rows = [r for r in scored if r["method"] == m and r["controller"] == c]
-            done = [r for r in rows if "opening_fraction" in r]
-            wins = [r for r in rows if r["success"]]
-            table[f"{m}/{c}"] = {
-                "method": m, "controller": c, **_rate_cell(rows),
-                "failure_reasons": _reasons(rows),
-                "mean_opening_fraction": _stats([r["opening_fraction"] for r in done])["mean"],
-                "recoveries": _stats([r["recoveries"] for r in done]),
-                "time_to_success_s": _stats([r["sim_time"] for r in wins])}
+            fractions = [r["opening_fraction"] for r in rows if "opening_fraction" in r]
+            table[f"{m}/{c}"] = {"method": m, "controller": c, **_rate_cell(rows),
+                                 **_outcome_stats(rows),
+                                 "mean_opening_fraction": _stats(fractions)["mean"]}
     edges = np.asarray(bins_deg, float)
     curves = {}
     for c in controllers:
