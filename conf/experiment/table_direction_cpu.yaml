@@ -3,7 +3,8 @@
 #   vitacman-demo experiment=table_direction_cpu                 # one seed
 #   vitacman-demo -m experiment=table_direction_cpu seed=0,1,2   # seeds, then aggregate.md
 # Stages: 80 procedural objects (10 per category, paper split), 20 views each, the three nets
-# trained 15 min each, the estimators' neighbourhood chosen on the training categories'
+# trained 20 epochs each (a fixed amount of work, so a loaded machine trains slower, not less:
+# ~15 min a net on a quiet 2-core machine), the estimators' neighbourhood chosen on the training categories'
 # validation views, then the held-out categories scored once under the main protocol.
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
 # docs/results/direction_cpu.md.
@@ -16,7 +17,7 @@ demo:
   dataset:
     overrides: [dataset=small, dataset.views_per_object=20]
   train:
-    overrides: [trainer.max_time=00:00:15:00, trainer.max_epochs=400]
+    overrides: [trainer.max_time=null, trainer.max_epochs=20]
   # every view scored on 4096 of its points (seeded; the same for every method): the test
   # split's 800 views at 16384 points would take hours of network passes and local fits
   select:
