@@ -69,12 +69,12 @@ TINY_DEMO = {
 }
 
 
-def tiny_demo_config(root, overrides=()):
+def tiny_demo_config(root, overrides=(), check_types=False):
     from omegaconf import OmegaConf
 
     from vitacman.config import compose
 
-    cfg = compose("demo", [*overrides, f"demo.root={root}"])
+    cfg = compose("demo", [*overrides, f"demo.root={root}"], check_types=check_types)
     for key, value in TINY_DEMO.items():
         OmegaConf.update(cfg, key, value, merge=False)
     return cfg

@@ -20,6 +20,9 @@ def files(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("bad")
     (root / "notes.ckpt").write_text("these are my notes, not weights\n")
+    (root / "experiment").mkdir()  # a user's experiment folder (hydra.searchpath)
+    (root / "experiment" / "mine.yaml").write_text(
+        "# @package _global_\neval:\n  protocol:\n    min_points: fifty\n")
     (root / "boxes.json").write_text('[{"bbox": [1, 1, 5, 5], "category_id": 2}]')
     np.save(root / "depth.npy", np.ones((24, 32), np.float32))
     color = write_color(root / "color.png", np.zeros((36, 48, 3), np.uint8))
@@ -46,6 +49,10 @@ CASES = {
     "a number given as text, caught for every entry point": (
         "vitacman-build", lambda f: ["dataset.views_per_object=many"],
         "dataset.views_per_object must be an integer, got 'many' (its default is 2)"),
+    "an experiment file setting a number to text": (
+        "vitacman-eval", lambda f: [f"hydra.searchpath=[file://{f['root']}]", "experiment=mine"],
+        "eval.protocol.min_points must be an integer, got 'fifty' (its default is 50); set by "
+        "experiment=mine (eval config)"),
     "an integer given as a fraction": (
         "vitacman-eval", lambda f: ["eval.protocol.min_handle_pixels=2.5"],
         "eval.protocol.min_handle_pixels must be an integer, got 2.5 (its default is 20)"),

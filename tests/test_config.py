@@ -58,3 +58,41 @@ def test_experiment_files_are_global_packages():
     cfg = compose("eval", ["experiment=realtime_direction"])
     assert cfg.eval.methods.vitacman.estimator.max_samples == 1024
     assert compose("eval").eval.methods.vitacman.estimator.max_samples is None
+
+
+def test_every_search_and_debug_file_keeps_its_keys_types():
+    """(The experiment files are checked where tests/test_experiments.py runs them.)"""
+    primary = {"flownet": "train", "direction_estimator": "eval",
+               "direction_estimator_no_normal": "eval"}
+    files = [("hparams_search", p.stem, primary[p.stem])
+             for p in (CONF_DIR / "hparams_search").glob("*.yaml")]
+    files += [("debug", p.stem, "train") for p in (CONF_DIR / "debug").glob("*.yaml")]
+    for group, name, config in files:
+        compose(config, [f"{group}={name}"], check_types=True)
+
+
+def _user_experiment(tmp_path, text: str) -> str:
+    """A user's experiment file `experiment=mine` in a search-path folder; its override."""
+    (tmp_path / "experiment").mkdir()
+    (tmp_path / "experiment" / "mine.yaml").write_text("# @package _global_\n" + text)
+    return f"hydra.searchpath=[file://{tmp_path}]"
+
+
+def test_an_experiment_file_of_the_wrong_type_is_one_line(tmp_path):
+    path = _user_experiment(tmp_path, "eval:\n  protocol:\n    min_points: abc\n")
+    with pytest.raises(ValueError) as err:
+        compose("eval", [path, "experiment=mine"], check_types=True)
+    assert str(err.value) == ("eval.protocol.min_points must be an integer, got 'abc' (its "
+                              "default is 50); set by experiment=mine (eval config)")
+    # the command line's value wins, and it is the one checked
+    compose("eval", [path, "experiment=mine", "eval.protocol.min_points=10"], check_types=True)
+    with pytest.raises(ValueError, match="from the override 'eval.protocol.min_points=x'"):
+        compose("eval", [path, "experiment=mine", "eval.protocol.min_points=x"], check_types=True)
+
+
+def test_an_experiment_that_switches_a_group_is_checked_against_that_group(tmp_path):
+    path = _user_experiment(tmp_path, "defaults:\n  - override /eval: rollout\n"
+                                      "eval:\n  controllers: tacman\n")
+    with pytest.raises(ValueError, match=r"^eval.controllers must be a list, got 'tacman' "
+                                         r"\(its default is \['tacman', 'open_loop', 'oracle'\]\)"):
+        compose("eval", [path, "experiment=mine"], check_types=True)

@@ -93,13 +93,13 @@ def test_experiment_runs_shrunk(name, tiny_demo, detector_checkpoint, tmp_path):
 
         from vitacman.demo import run_demo
 
-        cfg = tiny_demo_config(demo.root, [f"experiment={name}", *shrink])
+        cfg = tiny_demo_config(demo.root, [f"experiment={name}", *shrink], check_types=True)
         assert cfg.task_name == name
         run_demo(cfg, log=lambda line: None)  # runs only the stages the tiny demo has not
         again = run_demo(cfg, log=lambda line: None)
         assert all(r.reused for r in again.records) and again.report_md.is_file()
         return
-    cfg = compose(primary, overrides)
+    cfg = compose(primary, overrides, check_types=True)  # the entry points' start-up checks
     if primary == "train":
         result = detector_checkpoint if name == "detector_smoke" else run_training(cfg)
         assert result.best.is_file() and result.weights.is_file()

@@ -12,7 +12,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from vitacman.config import CONF_DIR, check_override_types
+from vitacman.config import CONF_DIR, check_config_types
 
 _MAIN = {"config_path": str(CONF_DIR), "version_base": "1.3"}
 
@@ -32,9 +32,10 @@ def _fail(entry_point: str, err: Exception) -> None:
 
 
 def _check_types(entry_point: str, cfg: DictConfig) -> None:
-    """Fail at once, in one line, on an override of the wrong type (`check_override_types`)."""
+    """Fail at once, in one line, on a value of the wrong type, given on the command line or set
+    by an experiment file (`check_config_types`)."""
     try:
-        check_override_types(cfg)
+        check_config_types(cfg)
     except ValueError as err:
         _fail(entry_point, err)
 

@@ -21,11 +21,13 @@ def register_resolvers() -> None:
         OmegaConf.register_new_resolver("vitacman.root", lambda: str(ROOT_DIR))
 
 
-def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
+def compose(config_name: str, overrides: list[str] | None = None,
+            check_types: bool = False) -> DictConfig:
     """Compose a primary config (e.g. "train") with command-line style overrides.
 
     The result carries the `hydra` node, so `${hydra:...}` interpolations resolve; it is what
-    the entry point would see, without running it.
+    the entry point would see, without running it. `check_types`: run the entry points'
+    start-up type checks on it too (`check_config_types`; ValueError).
     """
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
@@ -36,7 +38,9 @@ def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = hydra_compose(config_name, overrides=overrides or [], return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
+        HydraConfig.instance().set_config(cfg)
+        if check_types:
+            check_config_types(cfg)
     return cfg
 
 
@@ -58,6 +62,43 @@ def _kind(value) -> str | None:
     return None  # strings and nulls take anything
 
 
+_LIGHTNING_KEYS = ("trainer", "logger", "callbacks")  # Lightning's to check (`devices`: 1, "auto", [0])
+GLOBAL_GROUPS = ("experiment", "hparams_search", "debug")  # `# @package _global_` groups
+
+
+def _type_error(key: str, value, default, origin: str) -> str | None:
+    """The one-line complaint when `value` is not of the type class of `default`, else None.
+
+    A null on either side takes anything; an integer where the default is a float is fine, not
+    the reverse."""
+    if value is None:
+        return None
+    want, got = _kind(default), _kind(value)
+    if want is None or want == got or (want == "a number" and got == "an integer"):
+        return None
+    return f"{key} must be {want}, got {value!r} (its default is {default!r}); {origin}"
+
+
+def _parsed_overrides():
+    """(parsed override, its text) of the running Hydra app's command line."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    task = list(HydraConfig.get().overrides.task)
+    return list(zip(OverridesParser.create().parse_overrides(task), task, strict=True))
+
+
+def _searchpath() -> list[str]:
+    """The command line's `hydra.searchpath=[...]` (a user's own config folders), if any."""
+    from hydra.core.hydra_config import HydraConfig
+
+    return [t for t in HydraConfig.get().overrides.hydra if t.startswith("hydra.searchpath=")]
+
+
+def _is_group(key: str) -> bool:
+    return (CONF_DIR / key.split("@")[0]).is_dir()
+
+
 def check_override_types(cfg: DictConfig) -> None:
     """At an entry point's start: ValueError naming the first command-line override whose value
     is of another type than its key's default (a number given text, a list given a number...).
@@ -68,18 +109,17 @@ def check_override_types(cfg: DictConfig) -> None:
     or a list). Inside a running Hydra app only."""
     import hydra
     from hydra.core.hydra_config import HydraConfig
-    from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    hc = HydraConfig.get()
-    overrides = OverridesParser.create().parse_overrides(list(hc.overrides.task))
     groups, values = [], []
-    for o, text in zip(overrides, hc.overrides.task, strict=True):
+    for o, text in _parsed_overrides():
         key = o.key_or_group
-        if key.startswith(("hydra", "trainer.", "logger.", "callbacks.")) or o.is_delete():
-            continue
-        is_group = (CONF_DIR / key.split("@")[0]).is_dir()
-        (groups if is_group else values).append((key, text, o.is_add()))
-    base = hydra.compose(hc.job.config_name, overrides=[text for _, text, _ in groups])
+        if _is_group(key) and not o.is_delete():
+            groups.append((key, text, o.is_add()))
+        elif not (key.startswith(("hydra", *(f"{k}." for k in _LIGHTNING_KEYS)))
+                  or o.is_delete()):
+            values.append((key, text, o.is_add()))
+    base = hydra.compose(HydraConfig.get().job.config_name,
+                         overrides=_searchpath() + [text for _, text, _ in groups])
     for key, text, added in values:
         if added:
             continue
@@ -88,10 +128,66 @@ def check_override_types(cfg: DictConfig) -> None:
             value = OmegaConf.select(cfg, key)
         except Exception:  # noqa: BLE001 - an interpolation that needs the run: not checked
             continue
-        if value is None:
+        error = _type_error(key, value, default, f"from the override {text!r}")
+        if error:
+            raise ValueError(error)
+
+
+def _mismatches(reference: DictConfig, cfg: DictConfig, prefix: str = ""):
+    """(dotted key, value, default) of every leaf of `reference` whose value in `cfg` is of
+    another type class; interpolations on either side, `hydra` and Lightning's keys are not
+    compared."""
+    for key in reference.keys():
+        path = f"{prefix}{key}"
+        if not prefix and key in ("hydra", *_LIGHTNING_KEYS):
             continue
-        want, got = _kind(default), _kind(value)
-        if want is None or want == got or (want == "a number" and got == "an integer"):
-            continue  # an integer where the default is a float is fine, not the reverse
-        raise ValueError(f"{key} must be {want}, got {value!r} (its default is {default!r}); "
-                         f"from the override {text!r}")
+        if key not in cfg or OmegaConf.is_interpolation(reference, key) \
+                or OmegaConf.is_interpolation(cfg, key) or OmegaConf.is_missing(cfg, key):
+            continue
+        default, value = reference[key], cfg[key]
+        if isinstance(default, DictConfig) and isinstance(value, DictConfig):
+            yield from _mismatches(default, value, f"{path}.")
+        elif _type_error(path, value, default, ""):
+            yield path, value, default
+
+
+def check_config_file_types(cfg: DictConfig) -> None:
+    """At an entry point's start: ValueError naming the first key that an experiment,
+    hparams_search or debug file (the `_global_` groups) sets to another type than the key has
+    without them (a number given text, a list given a number...).
+
+    The reference is the primary config composed with the same choices of every other config
+    group and none of the command line's values; a key the command line sets is checked there
+    too, and named with its override. Inside a running Hydra app only."""
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+
+    hc = HydraConfig.get()
+    chosen = {g: o for g, o in hc.runtime.choices.items() if g in GLOBAL_GROUPS and o}
+    if not chosen:
+        return
+    name = hc.job.config_name
+    parsed = _parsed_overrides()
+    groups = _searchpath() + [text for o, text in parsed if _is_group(o.key_or_group)
+                              and o.key_or_group not in GLOBAL_GROUPS]
+    for _ in range(len(hc.runtime.choices)):
+        # the global files' group choices, one at a time, parents first (they bring children)
+        reference = hydra.compose(name, overrides=groups, return_hydra_config=True)
+        had = reference.hydra.runtime.choices
+        todo = [g for g, o in hc.runtime.choices.items() if o is not None and had.get(g) != o
+                and g not in GLOBAL_GROUPS and not g.startswith("hydra")]
+        if not todo:
+            break
+        groups.append(f"{'' if todo[0] in had else '+'}{todo[0]}={hc.runtime.choices[todo[0]]}")
+    origin = f"set by {', '.join(f'{g}={o}' for g, o in chosen.items())} ({name} config)"
+    for key, value, default in _mismatches(reference, cfg):
+        texts = [t for o, t in parsed
+                 if key == o.key_or_group or key.startswith(f"{o.key_or_group}.")]
+        where = f"from the override {texts[-1]!r}" if texts else origin
+        raise ValueError(_type_error(key, value, default, where))
+
+
+def check_config_types(cfg: DictConfig) -> None:
+    """Both start-up type checks: the command line's values, then the `_global_` group files'."""
+    check_override_types(cfg)
+    check_config_file_types(cfg)
