@@ -9,6 +9,7 @@ part with a handle.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,6 +36,34 @@ def _carcass(width: float, depth: float, height: float, base: float):
     return np.array([-depth / 2, -width / 2, -height / 2 + base]), np.array(
         [depth / 2, width / 2, height / 2]
     )
+
+
+class _Cabinet(NamedTuple):
+    """A sampled box category's carcass: outer size (m), panel thickness t, front thickness ft,
+    the carcass's outer corners lo/hi and its cavity's cav_lo/cav_hi (object frame)."""
+
+    width: float
+    depth: float
+    height: float
+    t: float
+    ft: float
+    lo: np.ndarray
+    hi: np.ndarray
+    cav_lo: np.ndarray
+    cav_hi: np.ndarray
+
+
+def _cabinet(P: Parts, p: Mapping, base_height: str, base_style: str) -> _Cabinet:
+    """The opening of the box categories: sample the size, the panel and front thickness and the
+    height of the base (`p[base_height]`), shell the carcass standing on that base and add the
+    base itself (`base_style`: "feet" or "plinth")."""
+    width, depth, height, t, ft, base = _dims(
+        P, p, "width", "depth", "height", "panel", "front_thickness", base_height
+    )
+    lo, hi = _carcass(width, depth, height, base)
+    cav_lo, cav_hi = P.shell(BODY, lo, hi, t, "body")
+    P.feet(BODY, lo, hi, base, "dark", base_style)
+    return _Cabinet(width, depth, height, t, ft, lo, hi, cav_lo, cav_hi)
 
 
 def _split(a: float, b: float, weights, t: float) -> list[tuple[float, float]]:
@@ -171,12 +200,7 @@ def _sliding_doors(P: Parts, p: Mapping, f_lo, f_hi, ft: float) -> None:
 
 def microwave(P: Parts, p: Mapping) -> None:
     s, g = P.s, P.gap
-    width, depth, height, t, ft, feet = _dims(
-        P, p, "width", "depth", "height", "panel", "front_thickness", "feet_height"
-    )
-    lo, hi = _carcass(width, depth, height, feet)
-    cav_lo, cav_hi = P.shell(BODY, lo, hi, t, "body")
-    P.feet(BODY, lo, hi, feet, "dark", "feet")
+    width, depth, height, t, ft, lo, hi, cav_lo, cav_hi = _cabinet(P, p, "feet_height", "feet")
     hinge = s.choice(p["hinge_side"])
     y = [cav_lo[1], cav_hi[1]]
     if s.chance(p["control_panel_probability"]):
@@ -229,12 +253,7 @@ def microwave(P: Parts, p: Mapping) -> None:
 
 def refrigerator(P: Parts, p: Mapping) -> None:
     s, g = P.s, P.gap
-    width, depth, height, t, ft, base = _dims(
-        P, p, "width", "depth", "height", "panel", "front_thickness", "base_height"
-    )
-    lo, hi = _carcass(width, depth, height, base)
-    cav_lo, cav_hi = P.shell(BODY, lo, hi, t, "body")
-    P.feet(BODY, lo, hi, base, "dark", "plinth")
+    width, depth, height, t, ft, lo, hi, cav_lo, cav_hi = _cabinet(P, p, "base_height", "plinth")
     layout, hinge, fraction = (
         s.choice(p["layout"]),
         s.choice(p["hinge_side"]),
@@ -328,12 +347,9 @@ def trash_can(P: Parts, p: Mapping) -> None:
 
 def dishwasher(P: Parts, p: Mapping) -> None:
     s, g = P.s, P.gap
-    width, depth, height, t, ft, kick = _dims(
-        P, p, "width", "depth", "height", "panel", "front_thickness", "kickplate_height"
+    width, depth, height, t, ft, lo, hi, cav_lo, cav_hi = _cabinet(
+        P, p, "kickplate_height", "plinth"
     )
-    lo, hi = _carcass(width, depth, height, kick)
-    cav_lo, cav_hi = P.shell(BODY, lo, hi, t, "body")
-    P.feet(BODY, lo, hi, kick, "dark", "plinth")
     f_lo, f_hi = _overlay(
         lo[0], (lo[1] + t / 2, hi[1] - t / 2), (lo[2] + t / 2, hi[2] - t / 2), 0.0, g, ft
     )
@@ -388,12 +404,7 @@ def _rack(P: Parts, p: Mapping, lo, hi) -> None:
 
 def oven(P: Parts, p: Mapping) -> None:
     s, g = P.s, P.gap
-    width, depth, height, t, ft, feet = _dims(
-        P, p, "width", "depth", "height", "panel", "front_thickness", "feet_height"
-    )
-    lo, hi = _carcass(width, depth, height, feet)
-    cav_lo, cav_hi = P.shell(BODY, lo, hi, t, "body")
-    P.feet(BODY, lo, hi, feet, "dark", "feet")
+    width, depth, height, t, ft, lo, hi, cav_lo, cav_hi = _cabinet(P, p, "feet_height", "feet")
     y = (cav_lo[1], cav_hi[1])
     control = s.uniform(p["control_height"])
     below, band = _split(cav_lo[2], cav_hi[2], (cav_hi[2] - cav_lo[2] - control, control), t)
