@@ -7,6 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.vitacman-installed
 VULKAN_STAMP := $(VENV)/.vitacman-vulkan
+BROWSER_STAMP := $(VENV)/.vitacman-chromium
 # The software Vulkan driver, when scripts/setup_vulkan.sh had to install one.
 WITH_VULKAN := if [ -f third_party/mesa/env.sh ]; then . third_party/mesa/env.sh; fi;
 # On a machine without a GPU the CPU wheel of this release is taken (it lies on disk on our
@@ -16,7 +17,7 @@ PYTEST_ARGS ?=
 
 .PHONY: setup lock test test-fast test-random test-1thread demo bench lint clean
 
-setup: $(STAMP) $(VULKAN_STAMP)
+setup: $(STAMP) $(VULKAN_STAMP) $(BROWSER_STAMP)
 
 $(STAMP): pyproject.toml Makefile constraints.txt
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -45,6 +46,11 @@ lock:
 $(VULKAN_STAMP): $(STAMP) scripts/setup_vulkan.sh
 	scripts/setup_vulkan.sh $(BIN)/python
 	@touch $(VULKAN_STAMP)
+
+# Headless Chromium (Debian's package, as root) for the browser test of the demo's report.html.
+$(BROWSER_STAMP): scripts/setup_chromium.sh
+	scripts/setup_chromium.sh
+	@touch $(BROWSER_STAMP)
 
 test: setup
 	@$(WITH_VULKAN) $(BIN)/python -m pytest $(PYTEST_ARGS)

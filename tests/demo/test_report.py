@@ -12,7 +12,8 @@ def test_markdown_to_html_tables_images_code(tmp_path):
                             "![a plot](plot.png)\n\n```yaml\nk: <v>\n```\ntext & more\n",
                             tmp_path)
     assert "<h1>Title</h1>" in page
-    assert "<tr><th>a</th><th>b</th></tr><tr><td><code>x&lt;y</code></td><td>2</td></tr>" in page
+    assert ('<tr><th>a</th><th style="text-align:right">b</th></tr>'  # `---:` aligns right
+            '<tr><td><code>x&lt;y</code></td><td style="text-align:right">2</td></tr>') in page
     assert base64.b64encode(png).decode() in page and "data:image/png" in page
     assert "<pre>k: &lt;v&gt;</pre>" in page and "<p>text &amp; more</p>" in page
     assert "---" not in page  # the alignment row is not a table row

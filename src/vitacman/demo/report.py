@@ -189,6 +189,25 @@ def _inline(text: str) -> str:
     return "".join(f"<code>{p}</code>" if i % 2 else _bold(p) for i, p in enumerate(parts))
 
 
+def _table_html(rows: list[list[str]]) -> str:
+    """A pipe table: the first row is the head, a `|---|---:|:---:|` row sets each column's
+    alignment (left, right, centre; left where absent)."""
+    is_rule = [all(c and set(c) <= set("-:") for c in r) for r in rows]
+    rule = next((r for r, rule in zip(rows, is_rule, strict=True) if rule), [])
+    align = ["center" if c.startswith(":") and c.endswith(":") else "right" if c.endswith(":")
+             else "left" for c in rule]
+
+    def cells(row, tag):
+        styles = [f' style="text-align:{a}"' if a != "left" else "" for a in align]
+        styles += [""] * (len(row) - len(styles))
+        return "".join(f"<{tag}{st}>{_inline(c)}</{tag}>"
+                       for c, st in zip(row, styles, strict=False))
+
+    body = [r for r, rule in zip(rows[1:], is_rule[1:], strict=True) if not rule]
+    return ("<table><tr>" + cells(rows[0], "th") + "</tr>"
+            + "".join("<tr>" + cells(r, "td") + "</tr>" for r in body) + "</table>")
+
+
 def markdown_to_html(markdown: str, root: Path) -> str:
     """The subset of Markdown the report uses: headings, pipe tables, images (inlined as data
     URIs), fenced code and paragraphs."""
@@ -205,10 +224,7 @@ def markdown_to_html(markdown: str, root: Path) -> str:
             table.append([c.strip() for c in line.strip().strip("|").split("|")])
             continue
         if table:
-            head, body = table[0], [r for r in table[1:] if not set("".join(r)) <= set("-:")]
-            out.append("<table><tr>" + "".join(f"<th>{_inline(c)}</th>" for c in head) + "</tr>"
-                       + "".join("<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>"
-                                 for r in body) + "</table>")
+            out.append(_table_html(table))
             table = []
         if line.startswith("```"):
             code = []
@@ -226,7 +242,8 @@ def markdown_to_html(markdown: str, root: Path) -> str:
             out.append(f"<p>{_inline(line)}</p>")
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
              "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;"
-             "padding:3px 8px;text-align:right}code{font-size:85%}pre{background:#f4f4f4;"
+             "padding:3px 8px;text-align:left;vertical-align:top}code{font-size:85%}"
+             "td code{overflow-wrap:anywhere}pre{background:#f4f4f4;"
              "padding:1em;overflow:auto}")
     return ("<!doctype html><html><head><meta charset='utf-8'><title>Vi-TacMan demo report"
             f"</title><style>{style}</style></head><body>" + "\n".join(out) + "</body></html>")
