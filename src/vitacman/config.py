@@ -62,7 +62,8 @@ def _kind(value) -> str | None:
     return None  # strings and nulls take anything
 
 
-_LIGHTNING_KEYS = ("trainer", "logger", "callbacks")  # Lightning's to check (`devices`: 1, "auto", [0])
+# Lightning checks these itself (`devices` takes 1, "auto" or [0])
+_LIGHTNING_KEYS = ("trainer", "logger", "callbacks")
 GLOBAL_GROUPS = ("experiment", "hparams_search", "debug")  # `# @package _global_` groups
 
 
