@@ -296,15 +296,15 @@ def _controller_stats(rows: list[dict]) -> dict:
 
 
 def summarise(records: list[dict], methods: list[str], controllers: list[str],
-              bins_deg: list[float], main_only: bool = True) -> dict:
-    """Over the main set (every record when not main_only): per method x controller success
+              bins_deg: list[float]) -> dict:
+    """Over the main set: per method x controller success
     counts, rates, Wilson intervals, failure reasons, recoveries and time to success (s); per
     controller (and per controller/joint type) the success rate in bins of the initial
     direction error; per controller the failures by reason; the part count of every set."""
     sets: dict[str, set] = {}
     for r in records:
         sets.setdefault(r.get("set", MAIN), set()).add((r["object_id"], r["part"]))
-    scored = [r for r in records if not main_only or r.get("set", MAIN) == MAIN]
+    scored = [r for r in records if r.get("set", MAIN) == MAIN]
     table = {}
     for m in [*methods, ANY_DIRECTION]:
         for c in controllers:
@@ -325,8 +325,7 @@ def summarise(records: list[dict], methods: list[str], controllers: list[str],
     return {"table": table, "success_vs_error": {"bins_deg": edges.tolist(), "curves": curves},
             "by_controller": {c: _controller_stats([r for r in scored if r["controller"] == c])
                               for c in controllers},
-            "sets": {k: len(v) for k, v in sorted(sets.items())},
-            "main_only": main_only}
+            "sets": {k: len(v) for k, v in sorted(sets.items())}}
 
 
 def _cell(s: dict) -> str:
@@ -339,7 +338,7 @@ def markdown_table(summary: dict, methods: list[str], controllers: list[str],
     sets = summary["sets"]
     scope = (f"the main set: {sets.get(MAIN, 0)} parts (fronts with a visible handle seen from "
              "the front); apart: " + (", ".join(f"{k} {n}" for k, n in sets.items() if k != MAIN)
-                                      or "none")) if summary["main_only"] else "every part"
+                                      or "none"))
     steered = [c for c in controllers if c not in DIRECTION_FREE]
     lines = ["### Rollout success rate (95% Wilson interval), successes / rollouts", "",
              f"Scored: {scope}.", "",
