@@ -49,6 +49,25 @@ def controller_step_seconds(repeats: int = 300) -> tuple[float, float, int]:
     return execute, (time.perf_counter() - start) / repeats, len(reference)
 
 
+def counterbalance_seconds(model, repeats: int = 2000) -> tuple[float, float, float]:
+    """(closed-form counterbalance, the centre-of-mass torque it replaces, one bare physics
+    step) seconds on a drop-down door."""
+    from vitacman.control.physics import gravity_torque
+
+    physics = RolloutWorld(model, RolloutConfig()).physics
+    physics.reset(closed_state(model))
+    joint = physics.scene.articulation.get_active_joints()[int(physics._harmonic_index[0])]
+    links = [physics.scene.links[n] for n in model.part(1).links]
+    timings = []
+    for call in (physics.gravity_torques, lambda: gravity_torque(joint, links),
+                 physics.scene.scene.step):
+        start = time.perf_counter()
+        for _ in range(repeats):
+            call()
+        timings.append((time.perf_counter() - start) / repeats)
+    return tuple(timings)
+
+
 def main() -> None:
     execute, recover, n = controller_step_seconds()
     period = 1.0 / 50.0
@@ -56,6 +75,11 @@ def main() -> None:
           f"({execute / period:.4f}x the 20 ms period), recover with Kabsch "
           f"{recover * 1e3:.3f} ms ({recover / period:.4f}x)")
     with tempfile.TemporaryDirectory() as tmp:
+        oven = read_index(make_index(Path(tmp) / "oven", ["oven"], 1))[0].model
+        closed, com, step = counterbalance_seconds(oven)
+        print(f"counterbalance of a drop-down door per substep: closed form {closed * 1e6:.0f} us, "
+              f"from the centre of mass {com * 1e6:.0f} us ({com / closed:.1f}x; reference: "
+              f"one bare PhysX step {step * 1e6:.0f} us)")
         index = make_index(Path(tmp) / "assets", ["storage_furniture", "microwave"], 1)
         config = RolloutConfig()
         sim, wall, count = 0.0, 0.0, 0

@@ -117,6 +117,30 @@ def test_the_drop_down_door_is_held_by_its_spring_and_falls_without(worlds, bala
     assert opened[1.0] < 0.055 and opened[0.0] > 0.5, opened
 
 
+def test_closed_form_counterbalance_equals_the_centre_of_mass_torque(worlds):
+    """The drop-down door's counterbalance (A cos + B sin of its turn) is gravity's torque from
+    its links' centre of mass at every state of its range, to float32 pose precision."""
+    from vitacman.control import RolloutConfig, RolloutWorld
+    from vitacman.control.physics import gravity_torque
+
+    from vitacman.sim import closed_state
+
+    model = worlds["drop_down"].model
+    physics = RolloutWorld(model, RolloutConfig()).physics
+    joints = physics.scene.articulation.get_active_joints()
+    i = [j.name for j in joints].index(model.part(1).joint_name)
+    assert list(physics._harmonic_index) == [i] and not physics._counterbalanced
+    links = [physics.scene.links[n] for n in model.part(1).links]
+    scale = float(np.hypot(*physics._harmonic_ab[0]))
+    assert scale > 0.5  # a heavy flap: N m
+    for q in np.linspace(model.part(1).lower, model.part(1).upper, 7):
+        state = closed_state(model)
+        state[0] = q
+        physics.reset(state)
+        assert physics.gravity_torques()[i] == pytest.approx(gravity_torque(joints[i], links),
+                                                             abs=1e-5 * scale)
+
+
 def test_oracle_follows_the_drawer(worlds):
     from vitacman.control import run_rollout
 

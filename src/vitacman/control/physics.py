@@ -8,8 +8,9 @@ friction_velocity), is applied as a joint force each substep.
 
 With gravity on, each revolute part is balanced against it as real drop-down oven and
 dishwasher doors are sprung (`balance`):
-  counterbalance  a joint force of -gravity_balance x gravity's torque about the axis, from the
-                  part's centre of mass each substep: at 1.0 the door stays where it is left at
+  counterbalance  a joint force of -gravity_balance x gravity's torque about the axis each
+                  substep (in closed form, A cos + B sin of the turn, where the joint's frame is
+                  fixed and its part rigid; else from the part's centre of mass): at 1.0 the door stays where it is left at
                   every angle (the adjustment manufacturers prescribe for balance springs); below
                   1 it falls open, above 1 it closes by itself.
   linear          a linear closing spring of gravity_balance x m g r |a x z| (m the part's mass,
@@ -82,6 +83,41 @@ def centre_of_mass(links) -> tuple[np.ndarray, float]:
     return masses @ coms / masses.sum(), float(masses.sum())
 
 
+def gravity_torque(joint, links) -> float:
+    """Gravity's torque (N m) about a joint's axis (+x of its global frame) on `links`, from
+    their centre of mass in the current state."""
+    T = joint.get_global_pose().to_transformation_matrix().astype(np.float64)
+    com, mass = centre_of_mass(links)
+    return float(T[:3, 0] @ np.cross(com - T[:3, 3], [0.0, 0.0, -GRAVITY * mass]))
+
+
+def _fixed_to(link, ancestor) -> bool:
+    """Whether `link` moves rigidly with `ancestor` (None: with the fixed root): every joint on
+    the way up to it is fixed."""
+    while link is not ancestor:
+        if link.get_parent() is None:
+            return ancestor is None
+        if link.get_joint().type != "fixed":
+            return False
+        link = link.get_parent()
+    return True
+
+
+def _gravity_harmonics(joint, links) -> tuple[float, float]:
+    """(A, B) with gravity's torque about a revolute joint = A cos(dq) + B sin(dq), dq the joint
+    position's change since now, for a joint whose frame is fixed in the world and whose links
+    turn rigidly with it: the centre of mass c (relative to the axis point) keeps its component
+    along the axis a and turns the rest, c_perp, towards a x c_perp."""
+    T = joint.get_global_pose().to_transformation_matrix().astype(np.float64)
+    a, origin = T[:3, 0], T[:3, 3]
+    com, mass = centre_of_mass(links)
+    c = com - origin
+    c_perp = c - (c @ a) * a
+    weight = np.array([0.0, 0.0, -GRAVITY * mass])
+    return (float(a @ np.cross(c_perp, weight)),
+            float(a @ np.cross(np.cross(a, c_perp), weight)))
+
+
 class ObjectPhysics:
     """Applies PhysicsSettings to an ArticulatedScene and steps it."""
 
@@ -109,7 +145,8 @@ class ObjectPhysics:
         closed = dict(zip((p.joint_name for p in scene.model.movable_parts),
                           closed_state(scene.model), strict=True))
         balanced = settings.gravity and settings.gravity_balance > 0
-        #: (active joint index, joint, links) of the counterbalanced revolute parts
+        #: (active joint index, joint, links) of the counterbalanced revolute parts (those
+        #: left after the closed-form ones are split off below)
         self._counterbalanced = []
         self.stiffness = {}
         for i, (joint, t) in enumerate(zip(joints, types, strict=True)):
@@ -128,6 +165,19 @@ class ObjectPhysics:
             joint.set_drive_properties(stiffness, damping)
             joint.set_drive_target(float(closed.get(joint.name, 0.0)))
             joint.set_drive_velocity_target(0.0)
+        # joints in a fixed frame whose part turns rigidly: gravity's torque in closed form
+        # (A cos + B sin of the turn), the rest from the links' centre of mass every step
+        rigid = [_fixed_to(joint.get_parent_link(), None)
+                 and all(_fixed_to(link, joint.get_child_link()) for link in links)
+                 for _, joint, links in self._counterbalanced]
+        harmonic = [c for c, r in zip(self._counterbalanced, rigid, strict=True) if r]
+        self._counterbalanced = [c for c, r in zip(self._counterbalanced, rigid, strict=True)
+                                 if not r]
+        qpos = scene.articulation.get_qpos().astype(np.float64)
+        self._harmonic_index = np.array([i for i, _, _ in harmonic], int)
+        self._harmonic_q0 = qpos[self._harmonic_index]
+        self._harmonic_ab = np.array([_gravity_harmonics(j, links) for _, j, links in harmonic],
+                                     np.float64).reshape(-1, 2)
 
     def gravity_gradient(self, joint, part) -> float:
         """m g r |a x z| (N m/rad): the steepest slope of gravity's torque about a revolute
@@ -144,10 +194,13 @@ class ObjectPhysics:
         """(J,) gravity's generalised force on each active joint (N m about +q), counterbalanced
         joints only (zero elsewhere), in the current state."""
         tau = np.zeros(len(self._friction))
+        if len(self._harmonic_index):
+            dq = self.scene.articulation.get_qpos().astype(np.float64)[self._harmonic_index]
+            dq -= self._harmonic_q0
+            tau[self._harmonic_index] = (self._harmonic_ab[:, 0] * np.cos(dq)
+                                         + self._harmonic_ab[:, 1] * np.sin(dq))
         for i, joint, links in self._counterbalanced:
-            T = joint.get_global_pose().to_transformation_matrix().astype(np.float64)
-            com, mass = centre_of_mass(links)
-            tau[i] = T[:3, 0] @ np.cross(com - T[:3, 3], [0.0, 0.0, -GRAVITY * mass])
+            tau[i] = gravity_torque(joint, links)
         return tau
 
     def reset(self, qpos: np.ndarray) -> None:
@@ -162,7 +215,7 @@ class ObjectPhysics:
         art = self.scene.articulation
         qvel = art.get_qvel().astype(np.float64)
         qf = -self._friction * np.tanh(qvel / self.settings.friction_velocity)
-        if self._counterbalanced:
+        if self._counterbalanced or len(self._harmonic_index):
             qf -= self.settings.gravity_balance * self.gravity_torques()
         art.set_qf(qf.astype(np.float32))
         self.scene.scene.step()
