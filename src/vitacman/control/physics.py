@@ -10,9 +10,10 @@ With gravity on, each revolute part is balanced against it as real drop-down ove
 dishwasher doors are sprung (`balance`):
   counterbalance  a joint force of -gravity_balance x gravity's torque about the axis each
                   substep (in closed form, A cos + B sin of the turn, where the joint's frame is
-                  fixed and its part rigid; else from the part's centre of mass): at 1.0 the door stays where it is left at
-                  every angle (the adjustment manufacturers prescribe for balance springs); below
-                  1 it falls open, above 1 it closes by itself.
+                  fixed and its part rigid; else from the part's centre of mass): at 1.0
+                  the door stays where it is left at every angle (the adjustment manufacturers
+                  prescribe for balance springs); below 1 it falls open, above 1 it closes by
+                  itself.
   linear          a linear closing spring of gravity_balance x m g r |a x z| (m the part's mass,
                   r its centre of mass's distance from the axis a): it holds the door shut at
                   1.0, and resists more the farther it opens (m g r (q - sin q) at 1.0).

@@ -93,19 +93,18 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
          *method_overrides, *chosen, *_listed(demo["direction"]["overrides"])),
         ("results.json", "table.md", "violin.png"), after=("dataset", *trained, *studies),
         title="Direction estimation on held-out categories"))
-    stages += rollout_stages(demo, seed, index, "test", [*method_overrides, *chosen],
+    stages += rollout_stages(demo["rollout"], seed, index, "test", [*method_overrides, *chosen],
                              ("assets", *trained, *studies))
     return stages + partnet_stages(demo, seed, [*method_overrides, *chosen],
                                    (*trained, *studies))
 
 
-def rollout_stages(demo: Mapping, seed: int, index: Path, split: str,
+def rollout_stages(rollout: Mapping, seed: int, index: Path, split: str,
                    method_overrides: Sequence[str], after: Sequence[str],
                    prefix: str = "") -> list[Stage]:
-    """The rollout stage `demo.rollout.name` and one per `demo.rollout.variants` entry
+    """The rollout stage `rollout.name` (`demo.rollout`) and one per `rollout.variants` entry
     (`<name>_<variant>`, its overrides added), on `split` of `index`; with `shards` > 1 each
     is a multirun of that many shards (joblib, one process per shard) merged into one table."""
-    rollout = demo["rollout"]
     shards = int(rollout.get("shards") or 1)
     variants = {"": [], **{f"_{k}": v for k, v in (rollout.get("variants") or {}).items()}}
     stages = []
@@ -141,8 +140,7 @@ def partnet_stages(demo: Mapping, seed: int, method_overrides: Sequence[str],
         return []
     root = Path(demo["root"])
     partnet_index = root / "partnet_assets" / "index.json"
-    rollouts = (rollout_stages({**demo, "rollout": {**demo["rollout"], "shards": 1,
-                                                   "variants": {}}},
+    rollouts = (rollout_stages({**demo["rollout"], "shards": 1, "variants": {}},
                                seed, partnet_index, "null", method_overrides,
                                ("partnet_assets", *after), prefix="partnet_")
                 if demo["rollout"].get("partnet") else [])
