@@ -122,7 +122,6 @@ def test_closed_form_counterbalance_equals_the_centre_of_mass_torque(worlds):
     its links' centre of mass at every state of its range, to float32 pose precision."""
     from vitacman.control import RolloutConfig, RolloutWorld
     from vitacman.control.physics import gravity_torque
-
     from vitacman.sim import closed_state
 
     model = worlds["drop_down"].model
