@@ -4,8 +4,9 @@
 #   vitacman-demo -m experiment=table_direction_cpu seed=0,1,2   # seeds, then aggregate.md
 # Stages: 80 procedural objects (10 per category, paper split), 20 views each, the three nets
 # trained 20 epochs each (a fixed amount of work, so a loaded machine trains slower, not less:
-# ~15 min a net on a quiet 2-core machine), the estimators' neighbourhood chosen on the training categories'
-# validation views, then the held-out categories scored once under the main protocol.
+# ~14-16 min a net on 2 cores; 66 min a seed), the estimators' neighbourhood chosen on the
+# training categories' validation views, then the held-out categories scored once under the
+# main protocol.
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
 # docs/results/direction_cpu.md.
 task_name: table_direction_cpu
