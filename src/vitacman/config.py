@@ -67,17 +67,17 @@ _LIGHTNING_KEYS = ("trainer", "logger", "callbacks")
 GLOBAL_GROUPS = ("experiment", "hparams_search", "debug")  # `# @package _global_` groups
 
 
-def _type_error(key: str, value, default, origin: str) -> str | None:
-    """The one-line complaint when `value` is not of the type class of `default`, else None.
-
-    A null on either side takes anything; an integer where the default is a float is fine, not
-    the reverse."""
-    if value is None:
-        return None
+def _fits(value, default) -> bool:
+    """Whether `value` keeps the type class of `default`: a null on either side takes anything;
+    an integer where the default is a float is fine, not the reverse."""
     want, got = _kind(default), _kind(value)
-    if want is None or want == got or (want == "a number" and got == "an integer"):
-        return None
-    return f"{key} must be {want}, got {value!r} (its default is {default!r}); {origin}"
+    return (value is None or want is None or want == got
+            or (want == "a number" and got == "an integer"))
+
+
+def _type_error(key: str, value, default, origin: str) -> str:
+    """The one-line complaint about a `value` that does not fit its key's `default`."""
+    return f"{key} must be {_kind(default)}, got {value!r} (its default is {default!r}); {origin}"
 
 
 def _parsed_overrides():
@@ -129,9 +129,8 @@ def check_override_types(cfg: DictConfig) -> None:
             value = OmegaConf.select(cfg, key)
         except Exception:  # noqa: BLE001 - an interpolation that needs the run: not checked
             continue
-        error = _type_error(key, value, default, f"from the override {text!r}")
-        if error:
-            raise ValueError(error)
+        if not _fits(value, default):
+            raise ValueError(_type_error(key, value, default, f"from the override {text!r}"))
 
 
 def _mismatches(reference: DictConfig, cfg: DictConfig, prefix: str = ""):
@@ -148,7 +147,7 @@ def _mismatches(reference: DictConfig, cfg: DictConfig, prefix: str = ""):
         default, value = reference[key], cfg[key]
         if isinstance(default, DictConfig) and isinstance(value, DictConfig):
             yield from _mismatches(default, value, f"{path}.")
-        elif _type_error(path, value, default, ""):
+        elif not _fits(value, default):
             yield path, value, default
 
 

@@ -146,9 +146,9 @@ class ObjectPhysics:
         closed = dict(zip((p.joint_name for p in scene.model.movable_parts),
                           closed_state(scene.model), strict=True))
         balanced = settings.gravity and settings.gravity_balance > 0
-        #: (active joint index, joint, links) of the counterbalanced revolute parts (those
-        #: left after the closed-form ones are split off below)
-        self._counterbalanced = []
+        #: (active joint index, joint, links) of the counterbalanced revolute parts whose torque
+        #: comes from their centre of mass each step; `harmonic`: those in closed form
+        self._counterbalanced, harmonic = [], []
         self.stiffness = {}
         for i, (joint, t) in enumerate(zip(joints, types, strict=True)):
             if t == "prismatic":
@@ -159,21 +159,17 @@ class ObjectPhysics:
                     stiffness += settings.gravity_balance * self.gravity_gradient(joint,
                                                                                   parts[joint.name])
                 elif balanced and joint.name in parts:
-                    self._counterbalanced.append(
-                        (i, joint, [scene.links[n] for n in parts[joint.name].links]))
+                    # a joint in a fixed frame whose part turns rigidly: gravity's torque in
+                    # closed form (A cos + B sin of the turn); else from the centre of mass
+                    links = [scene.links[n] for n in parts[joint.name].links]
+                    rigid = _fixed_to(joint.get_parent_link(), None) and all(
+                        _fixed_to(link, joint.get_child_link()) for link in links)
+                    (harmonic if rigid else self._counterbalanced).append((i, joint, links))
             self.stiffness[joint.name] = stiffness
             joint.set_friction(0.0)
             joint.set_drive_properties(stiffness, damping)
             joint.set_drive_target(float(closed.get(joint.name, 0.0)))
             joint.set_drive_velocity_target(0.0)
-        # joints in a fixed frame whose part turns rigidly: gravity's torque in closed form
-        # (A cos + B sin of the turn), the rest from the links' centre of mass every step
-        rigid = [_fixed_to(joint.get_parent_link(), None)
-                 and all(_fixed_to(link, joint.get_child_link()) for link in links)
-                 for _, joint, links in self._counterbalanced]
-        harmonic = [c for c, r in zip(self._counterbalanced, rigid, strict=True) if r]
-        self._counterbalanced = [c for c, r in zip(self._counterbalanced, rigid, strict=True)
-                                 if not r]
         qpos = scene.articulation.get_qpos().astype(np.float64)
         self._harmonic_index = np.array([i for i, _, _ in harmonic], int)
         self._harmonic_q0 = qpos[self._harmonic_index]
