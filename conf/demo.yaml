@@ -29,6 +29,7 @@ demo:
     experiment: flownet_smoke
     num_points: 1024           # the training density; the direction methods use it too
     overrides: []              # experiment=flownet_smoke stops at trainer.max_time (3 min)
+    model_overrides: {}        # more overrides for one model's run: {flownet: [...]}
   select:                      # vitacman-eval -m hparams_search=<search>: one Optuna study per
     searches:                  # method on the val split; the direction and rollout stages
       vitacman: direction_estimator            # take the winners (eval.hparams_from)

@@ -13,3 +13,6 @@ augment:                   # training only; points, normals, flow and joint rota
   rotate_deg: 30.0         # uniform rotation in +-rotate_deg about the camera's vertical (y) axis
   jitter_sigma: 0.002      # m, Gaussian noise on the points
   jitter_clip: 0.01        # m
+  scale: [1.0, 1.0]        # uniform factor on points, flow and joint origin ([1, 1]: off)
+  dropout_max: 0.0         # input dropout: each point replaced by the first, p ~ U(0, max)
+  normal_sigma: 0.0        # Gaussian noise on the unit normals, then renormalised (~ rad)

@@ -98,3 +98,46 @@ def test_clear_errors(tmp_path, dataset):
                                                      "counts": counts}))
     with pytest.raises(ValueError, match="no 'train' samples"):
         FlowDataModule(empty)
+
+
+def test_scale_grows_points_flow_and_origin_together(dataset):
+    plain = FlowPartDataset(dataset / "manifest.json", "train", 128, seed=1)
+    big = FlowPartDataset(dataset / "manifest.json", "train", 128, seed=1,
+                          augment={"scale": [1.5, 2.0]})
+    a, b = plain[2], big[2]
+    s = float(np.median(b["points"] / a["points"]))
+    assert 1.5 <= s <= 2.0
+    for key in ("points", "flow", "joint_origin"):
+        np.testing.assert_allclose(b[key], a[key] * s, rtol=1e-5, atol=1e-7)
+    for key in ("normals", "joint_axis", "mask"):
+        np.testing.assert_array_equal(b[key], a[key])
+
+
+def test_point_dropout_replaces_points_by_the_first_in_every_field(dataset):
+    plain = FlowPartDataset(dataset / "manifest.json", "train", 256, seed=1)
+    drop = FlowPartDataset(dataset / "manifest.json", "train", 256, seed=1,
+                           augment={"dropout_max": 0.9})
+    fractions = []
+    for i in range(6):
+        a, b = plain[i], drop[i]
+        replaced = np.any(b["points"] != a["points"], axis=1)
+        fractions.append(replaced.mean())
+        for key in ("points", "normals", "flow", "mask"):
+            np.testing.assert_array_equal(b[key][~replaced], a[key][~replaced])
+            np.testing.assert_array_equal(b[key][replaced],
+                                          np.broadcast_to(a[key][0], b[key][replaced].shape))
+    assert 0 < max(fractions) <= 0.9 + 0.1 and min(fractions) < max(fractions)
+
+
+def test_normal_noise_tilts_unit_normals_only(dataset):
+    plain = FlowPartDataset(dataset / "manifest.json", "train", 256, seed=1)
+    noisy = FlowPartDataset(dataset / "manifest.json", "train", 256, seed=1,
+                            augment={"normal_sigma": 0.1})
+    a, b = plain[0], noisy[0]
+    np.testing.assert_allclose(np.linalg.norm(b["normals"], axis=1), 1.0, atol=1e-5)
+    tilt = np.arccos(np.clip((a["normals"] * b["normals"]).sum(1), -1, 1))
+    # 3-D noise of std 0.1 on a unit vector: its 2 tangent components tilt it by a Rayleigh
+    # angle of scale ~0.1 rad (mean 0.125); 256 normals put the mean well inside [0.08, 0.17]
+    assert 0.08 < tilt.mean() < 0.17
+    for key in ("points", "flow", "mask"):
+        np.testing.assert_array_equal(b[key], a[key])

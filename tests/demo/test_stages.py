@@ -100,3 +100,25 @@ def test_rollouts_cpu_shards_its_rollouts_and_adds_the_gravity_off_and_partnet_s
     assert not partnet.multirun and "eval.split=null" in partnet.overrides
     assert f"eval.assets_index={tmp_path / 'partnet_assets' / 'index.json'}" in partnet.overrides
     assert "rollout" not in names  # the small table_direction_cpu rollout is not rerun here
+
+
+def test_model_overrides_reach_only_their_model_training(tmp_path):
+    """demo.train.model_overrides: a lever on one net leaves the other trainings' stages (and
+    so their cached folders) as they were."""
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+    from vitacman.demo.pipeline import demo_stages
+
+    def trainings(*overrides):
+        cfg = compose("demo", ["experiment=table_direction_cpu", f"demo.root={tmp_path}",
+                               *overrides])
+        stages = demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)
+        return {s.name: s.overrides for s in stages if s.entry_point == "train"}
+
+    plain = trainings()
+    noise = "datamodule.augment.normal_sigma=0.1"
+    lever = trainings(f'+demo.train.model_overrides.flownet=["{noise}"]')
+    assert lever["train_flownet"] == (*plain["train_flownet"], noise)
+    for name in ("train_flownet_no_normal", "train_flowbot3d"):
+        assert lever[name] == plain[name]

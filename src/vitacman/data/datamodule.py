@@ -11,8 +11,15 @@ Each sample is a fixed-size cloud, camera frame:
 P = `num_points`: a random subset of the view's points (with replacement when it has fewer),
 drawn from `numpy.random.default_rng([seed, index, epoch])` (epoch fixed at 0 outside
 training), so a run is reproducible whatever the number of workers. Training augmentations
-(`augment`): a random rotation about the camera's vertical (y) axis, applied to points,
-normals, flow and the joint axis/origin together, and Gaussian jitter of the points.
+(`augment`, each off at its default, applied in this order): `rotate_deg`, a random rotation
+about the camera's vertical (y) axis of points, normals, flow and the joint axis/origin
+together; `jitter_sigma`, Gaussian jitter of the points (clipped at `jitter_clip`); `scale`,
+a uniform factor from [lo, hi] on points, flow and joint origin (about the camera centre: the
+object grows with its opening, normals and axis unchanged); `dropout_max`, PointNet++'s input
+dropout, each point replaced by the cloud's first one with a probability drawn from
+[0, dropout_max] (every field together, so the cloud keeps its size); `normal_sigma`, Gaussian
+noise of that standard deviation added to each unit normal, then renormalised (about
+`normal_sigma` rad of tilt; a zero normal stays zero).
 `cache_views`: keep each decoded view in memory after its first read (per process; for small
 datasets read by the main process, where decompressing the shards every epoch costs more than
 a training step).
@@ -42,7 +49,8 @@ from vitacman.data.shards import ViewDataset
 
 FIELDS = ("points", "normals", "movable", "flows", "joint_type", "joint_axis", "joint_origin",
           "open_sign")
-DEFAULT_AUGMENT = {"rotate_deg": 0.0, "jitter_sigma": 0.0, "jitter_clip": 0.0}
+DEFAULT_AUGMENT = {"rotate_deg": 0.0, "jitter_sigma": 0.0, "jitter_clip": 0.0,
+                   "scale": (1.0, 1.0), "dropout_max": 0.0, "normal_sigma": 0.0}
 
 
 def find_manifest(dataset: str | os.PathLike) -> Path:
@@ -108,6 +116,19 @@ class FlowPartDataset(Dataset):
             noise = rng.normal(0.0, self.augment["jitter_sigma"], points.shape)
             clip = self.augment["jitter_clip"] or np.inf
             points = points + np.clip(noise, -clip, clip)
+        lo, hi = self.augment["scale"]
+        if (lo, hi) != (1.0, 1.0):
+            s = rng.uniform(lo, hi)
+            points, flow, origin = points * s, flow * s, origin * s
+        if self.augment["dropout_max"]:
+            drop = rng.random(len(points)) < rng.uniform(0.0, self.augment["dropout_max"])
+            rows = np.where(drop, 0, np.arange(len(points)))
+            points, normals, flow, mask = points[rows], normals[rows], flow[rows], mask[rows]
+        if self.augment["normal_sigma"]:
+            noisy = normals + rng.normal(0.0, self.augment["normal_sigma"], normals.shape)
+            length = np.linalg.norm(noisy, axis=-1, keepdims=True)
+            valid = np.linalg.norm(normals, axis=-1, keepdims=True) > 0
+            normals = np.where(valid, noisy / np.maximum(length, 1e-12), 0.0)
         f32 = np.float32
         return {
             "points": points.astype(f32), "normals": normals.astype(f32),

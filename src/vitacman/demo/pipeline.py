@@ -63,7 +63,8 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
             (f"seed={seed}", f"experiment={demo['train']['experiment']}", f"model={model}",
              f"datamodule.dataset={dataset}",
              f"datamodule.num_points={demo['train']['num_points']}", "logger=csv",
-             *_listed(demo["train"]["overrides"])),
+             *_listed(demo["train"]["overrides"]),
+             *_listed((demo["train"].get("model_overrides") or {}).get(model, []))),
             ("checkpoints/best.ckpt",), after=("dataset",), title=f"Training: {model}"))
         checkpoints[METHOD_OF_MODEL[model]] = root / name / "checkpoints" / "best.ckpt"
     trained = tuple(f"train_{m}" for m in demo["train"]["models"])
