@@ -53,3 +53,31 @@ def test_no_moving_point_gives_nan_and_tables_group_samples():
     assert set(STATS) <= set(rows[0])
     table = diagnosis_markdown(records, ["vitacman"])
     assert "| door | vitacman | 2 | 3.00 |" in table and "| revolute | vitacman | 3 |" in table
+
+
+def test_per_sample_rows_and_large_errors_say_whether_the_flow_was_wrong(tmp_path):
+    """Two large errors: one whose mean flow is turned 90 deg (the net's), one whose flow is
+    right (the estimator's); the per-sample CSV, the summary line and the scatter plot."""
+    import matplotlib.image as mpimg
+
+    from vitacman.eval.direction import write_flow_diagnosis
+    from vitacman.eval.flow_diagnosis import flow_per_sample_csv, large_error_summary
+
+    points, truth = door()
+    turn = axis_angle_to_matrix(np.array([0.0, 1.0, 0.0]), np.radians(90.0))
+    right, wrong = (flow_stats(points, f, truth, points.mean(0)) for f in (truth, truth @ turn.T))
+    records = [{"sample_id": f"door_{i}/v000/part1", "category": "door",
+                "joint_type": "revolute", "view_angle_deg": 30.0 + i, "flow": {"vitacman": s},
+                "errors": {("centroid", "vitacman"): e}}
+               for i, (s, e) in enumerate(((right, 3.0), (wrong, 95.0), (right, 120.0)))]
+    records.append({**records[0], "sample_id": "door_9/v000/part1", "errors": {}})  # failed
+    assert large_error_summary(records, ["vitacman", "no_normal"]) == {
+        "vitacman": {"large": 2, "in_flow": 1}}
+    rows = flow_per_sample_csv(records, ["vitacman"]).splitlines()
+    assert rows[0].startswith("sample_id,category,joint_type,view_angle_deg,method,error_deg,")
+    assert len(rows) == 5 and rows[2].split(",")[5] == "95.0000" and "nan" in rows[4]
+    paths = write_flow_diagnosis(tmp_path, records, ["vitacman"])
+    summary = paths["flow_diagnosis"].read_text()
+    assert "- vitacman: 2 estimates more than 60 deg off; on 1 of them" in summary
+    image = mpimg.imread(paths["flow_vs_error"])
+    assert image.shape[0] > 100 and image.std() > 0.01

@@ -26,9 +26,16 @@ from tqdm import tqdm
 from vitacman.data import ViewDataset
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.data.schema import semantic_labels
-from vitacman.eval.flow_diagnosis import diagnosis_markdown, flow_stats, group_table
+from vitacman.eval.flow_diagnosis import (
+    diagnosis_markdown,
+    flow_per_sample_csv,
+    flow_stats,
+    group_table,
+    large_error_summary,
+    per_sample_rows,
+)
 from vitacman.eval.methods import Method, build_methods
-from vitacman.eval.plots import binned_error_plot, violin_plot
+from vitacman.eval.plots import binned_error_plot, scatter_panels, violin_plot
 from vitacman.eval.protocol import MAIN, REASONS, Protocol, paired_handle_pixels, view_angle_deg
 from vitacman.eval.selection import selected_params
 from vitacman.eval.stats import paired_test, stars, summarize
@@ -242,8 +249,9 @@ def analyse(records: list[dict], names: list[str], reference: str | None,
     out["view_angle"] = {"sets": list(FRONT_SETS),
                          "bins": view_angle_bins(records, "centroid", names)}
     if any(r.get("flow") for r in main):
-        out["flow_diagnosis"] = {key: group_table(main, names, key)
-                                 for key in ("category", "joint_type")}
+        out["flow_diagnosis"] = {**{key: group_table(main, names, key)
+                                    for key in ("category", "joint_type")},
+                                 "large_errors": large_error_summary(main, names)}
     return out
 
 
@@ -356,12 +364,10 @@ def write_outputs(out_dir: Path, records: list[dict], results: dict, names: list
     write_json_atomic(paths["results"], {**results, "skipped_methods": skipped})
     write_bytes_atomic(paths["per_sample"], per_sample_csv(records, names).encode())
     write_bytes_atomic(paths["table"], markdown_table(results, names, skipped).encode())
-    if "flow_diagnosis" in results:
-        paths["flow_diagnosis"] = out_dir / "flow_diagnosis.md"
-        write_bytes_atomic(paths["flow_diagnosis"], diagnosis_markdown(
-            [r for r in records if r["set"] == MAIN], names).encode())
     reference = results["reference"]
     main = [r for r in records if r["set"] == MAIN]
+    if "flow_diagnosis" in results:
+        paths.update(write_flow_diagnosis(out_dir, main, names))
     for grasp in GRASPS:
         errors = {n: _errors(main, grasp, n) for n in names}
         p = {n: results["grasps"][grasp]["pairs"].get(f"{reference}_vs_{n}", {}).get("p_t")
@@ -377,6 +383,25 @@ def write_outputs(out_dir: Path, records: list[dict], results: dict, names: list
         series, VIEW_ANGLE_BINS, out_dir / "error_vs_view_angle.png",
         xlabel="view angle: opening direction vs. direction to the camera (deg)",
         title="fronts, centroid grasp point")
+    return paths
+
+
+def write_flow_diagnosis(out_dir: Path, main: list[dict], names: list[str]) -> dict[str, Path]:
+    """flow_diagnosis.md (medians by category and joint type), flow_per_sample.csv and
+    flow_vs_error.png (each network method's direction error against its mean-flow angle) of
+    the main table's samples."""
+    paths = {"flow_diagnosis": out_dir / "flow_diagnosis.md",
+             "flow_per_sample": out_dir / "flow_per_sample.csv"}
+    write_bytes_atomic(paths["flow_diagnosis"], diagnosis_markdown(main, names).encode())
+    write_bytes_atomic(paths["flow_per_sample"], flow_per_sample_csv(main, names).encode())
+    rows = per_sample_rows(main, names)
+    series = {n: (np.array([r["mean_angle_deg"] for r in rows if r["method"] == n]),
+                  np.array([r["error_deg"] for r in rows if r["method"] == n]))
+              for n in names if any(r["method"] == n for r in rows)}
+    paths["flow_vs_error"] = scatter_panels(
+        series, out_dir / "flow_vs_error.png", "mean-flow angle to the true flow (deg)",
+        "direction error, centroid (deg)", "main table: the net's flow against its estimate",
+        diagonal=True)
     return paths
 
 

@@ -12,12 +12,19 @@ Per (sample, network method), over the part's points whose true flow is not zero
                    part, over the RMS predicted flow (0: a rigid motion, as the truth is)
   lever_m          RMS distance of the part's points from the grasp point: how far the local
                    fits are carried
+
+Per-sample rows (`per_sample_rows`, the run's `flow_per_sample.csv`) put each sample's
+statistics beside its direction error; `large_error_summary` asks of the estimates more than
+`LARGE_ERROR_DEG` off whether the net's mean flow was already more than `FLOW_WRONG_DEG` off
+(the error is in the flow) or not (the estimator made it).
 The mask is not diagnosed: the benchmark feeds the nets the ground-truth part mask and their
 flow is zero off it (`mask_output`).
 """
 
 from __future__ import annotations
 
+import csv
+import io
 from collections.abc import Iterable, Mapping
 
 import numpy as np
@@ -26,6 +33,8 @@ from vitacman.geometry import kabsch_flow
 
 STATS = ("angle_deg", "mean_angle_deg", "magnitude_ratio", "profile_corr", "nonrigid",
          "lever_m")
+LARGE_ERROR_DEG = 60.0   # a direction estimate this far off is a failure for the controller
+FLOW_WRONG_DEG = 30.0    # a mean flow this far off the true one already points elsewhere
 
 
 def _angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -82,6 +91,48 @@ def group_table(records: Iterable[Mapping], methods: list[str], key: str) -> lis
     return rows
 
 
+def per_sample_rows(records: Iterable[Mapping], methods: list[str]) -> list[dict]:
+    """One row per diagnosed (sample, method): sample_id, category, joint_type, view angle,
+    method, the centroid direction error (nan when it failed) and the statistics."""
+    rows = []
+    for r in records:
+        for name in methods:
+            if name in r.get("flow", {}):
+                rows.append({"sample_id": r["sample_id"], "category": r["category"],
+                             "joint_type": r["joint_type"], "view_angle_deg": r["view_angle_deg"],
+                             "method": name,
+                             "error_deg": r["errors"].get(("centroid", name), float("nan")),
+                             **r["flow"][name]})
+    return rows
+
+
+def flow_per_sample_csv(records: Iterable[Mapping], methods: list[str]) -> str:
+    """`per_sample_rows` as CSV (floats to 4 decimals)."""
+    columns = ["sample_id", "category", "joint_type", "view_angle_deg", "method", "error_deg",
+               *STATS]
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow(columns)
+    for row in per_sample_rows(records, methods):
+        writer.writerow([f"{row[c]:.4f}" if isinstance(row[c], float) else row[c]
+                         for c in columns])
+    return buf.getvalue()
+
+
+def large_error_summary(records: Iterable[Mapping], methods: list[str]) -> dict[str, dict]:
+    """Per method: {"large": estimates more than LARGE_ERROR_DEG off, "in_flow": how many of
+    those had the net's mean flow more than FLOW_WRONG_DEG off the true one}."""
+    out = {}
+    for name in methods:
+        diagnosed = [r for r in records if name in r.get("flow", {})]
+        large = [r["flow"][name] for r in diagnosed
+                 if r["errors"].get(("centroid", name), 0.0) > LARGE_ERROR_DEG]
+        if diagnosed:
+            out[name] = {"large": len(large),
+                         "in_flow": sum(s["mean_angle_deg"] > FLOW_WRONG_DEG for s in large)}
+    return out
+
+
 def diagnosis_markdown(records: list[Mapping], methods: list[str]) -> str:
     """The diagnosis tables (main-table samples): by category and by joint type."""
     titles = {"angle_deg": "flow angle", "mean_angle_deg": "mean-flow angle",
@@ -100,4 +151,8 @@ def diagnosis_markdown(records: list[Mapping], methods: list[str]) -> str:
             lines.append(f"| {r[key]} | {r['method']} | {r['n']} | {r['error_deg']:.2f} | "
                          + " | ".join(f"{r[s]:.2f}" for s in STATS) + " |")
         lines.append("")
-    return "\n".join(lines)
+    for name, counts in large_error_summary(records, methods).items():
+        lines.append(f"- {name}: {counts['large']} estimates more than {LARGE_ERROR_DEG:.0f} deg "
+                     f"off; on {counts['in_flow']} of them the net's mean flow was already more "
+                     f"than {FLOW_WRONG_DEG:.0f} deg off the true one (the error is in the flow).")
+    return "\n".join(lines) + "\n"

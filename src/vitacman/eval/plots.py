@@ -86,27 +86,42 @@ def success_rate_plot(curves: dict[str, dict[str, np.ndarray]], path: Path,
     return save_png(fig, path)
 
 
-def opening_scatter_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], path: Path,
-                         xlabel: str = "initial direction error (deg)", title: str = "") -> Path:
-    """The final opening (a fraction of the success target; 1 = success) against a quantity,
-    one panel per series: name -> (x (S,), opening (S,)). Written to a temporary name, then
-    renamed."""
+def scatter_panels(series: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, xlabel: str,
+                   ylabel: str, title: str = "", ylim: tuple[float, float] | None = None,
+                   y_max: float = np.inf, hline: float | None = None, diagonal: bool = False,
+                   jitter: float = 0.0) -> Path:
+    """One scatter panel per series, name -> (x (S,), y (S,)), sharing the y axis: y clipped at
+    `y_max`, a dashed line at y = `hline` or along y = x (`diagonal`), x jittered by up to
+    +-`jitter` (seeded; separates equal values). Written to a temporary name, then renamed."""
     names = list(series) or [""]
     fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names) + 0.6, 3.4), sharey=True,
                              squeeze=False)
     for ax, name in zip(axes[0], names, strict=True):
         x, y = (np.asarray(a, float) for a in series.get(name, (np.zeros(0), np.zeros(0))))
-        jitter = np.random.default_rng(0).uniform(-1.5, 1.5, len(x))  # separates equal angles
-        ax.scatter(x + jitter, np.minimum(y, 1.0), s=10, alpha=0.5)
-        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        shift = np.random.default_rng(0).uniform(-jitter, jitter, len(x)) if jitter else 0.0
+        ax.scatter(x + shift, np.minimum(y, y_max), s=10, alpha=0.5)
+        if hline is not None:
+            ax.axhline(hline, color="k", lw=0.8, ls="--")
+        if diagonal:
+            top = max(float(np.nanmax(x, initial=1.0)), float(np.nanmax(y, initial=1.0)))
+            ax.plot([0, top], [0, top], color="k", lw=0.8, ls="--")
         ax.set_title(f"{name} (n={len(x)})", fontsize=9)
         ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("final opening / target")
-    axes[0][0].set_ylim(-0.05, 1.08)
+    axes[0][0].set_ylabel(ylabel)
+    if ylim is not None:
+        axes[0][0].set_ylim(*ylim)
     if title:
         fig.suptitle(title)
     return save_png(fig, path)
+
+
+def opening_scatter_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], path: Path,
+                         xlabel: str = "initial direction error (deg)", title: str = "") -> Path:
+    """The final opening (a fraction of the success target; 1 = success) against a quantity,
+    one panel per series: name -> (x (S,), opening (S,))."""
+    return scatter_panels(series, path, xlabel, "final opening / target", title,
+                          ylim=(-0.05, 1.08), y_max=1.0, hline=1.0, jitter=1.5)
 
 
 def binned_error_plot(series: dict[str, tuple[np.ndarray, np.ndarray]], bins, path: Path,
