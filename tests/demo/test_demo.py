@@ -29,6 +29,7 @@ def test_every_stage_runs_and_the_report_has_every_section(tiny_demo):
         assert section in report, section
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
     for expected in ("training_curves.png", "direction/violin.png",
+                     "direction/flow_vs_error.png",  # eval.diagnose_flow=true
                      "rollout/success_vs_error.png", "rollout/rollout.gif"):
         assert expected in images, (expected, images)
     assert all((result.root / image).is_file() for image in images)
