@@ -2,11 +2,12 @@
 # The paper's direction table at CPU scale, one command (vitacman-demo's stage chain):
 #   vitacman-demo experiment=table_direction_cpu                 # one seed
 #   vitacman-demo -m experiment=table_direction_cpu seed=0,1,2   # seeds, then aggregate.md
-# Stages: 80 procedural objects (10 per category, paper split), 20 views each, the three nets
+# Stages: 80 procedural objects (10 per category, paper split; the storage furniture with flap
+# doors, hinged at their bottom or top edge: a lever kept on val), 20 views each, the three nets
 # trained 20 epochs each (a fixed amount of work, so a loaded machine trains slower, not less:
-# ~14-16 min a net on 2 cores; 66 min a seed), the estimators' neighbourhood chosen on the
-# training categories' validation views, then the held-out categories scored once under the
-# main protocol.
+# ~14-16 min a net on 2 cores; a seed 66 min alone, 94-104 min three side by side), the
+# estimators' neighbourhood chosen on the training categories' validation views, then the
+# held-out categories scored once under the main protocol.
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
 # docs/results/direction_cpu.md.
 task_name: table_direction_cpu
@@ -15,6 +16,7 @@ demo:
   root: ${paths.output_dir}/table_direction_cpu/seed${seed}
   assets:
     per_category: 10
+    overrides: ["assets/storage_furniture=varied"]
   dataset:
     overrides: [dataset=small, dataset.views_per_object=20]
   train:
