@@ -61,7 +61,11 @@ def test_per_sample_rows_and_large_errors_say_whether_the_flow_was_wrong(tmp_pat
     import matplotlib.image as mpimg
 
     from vitacman.eval.direction import write_flow_diagnosis
-    from vitacman.eval.flow_diagnosis import flow_per_sample_csv, large_error_summary
+    from vitacman.eval.flow_diagnosis import (
+        flow_per_sample_csv,
+        large_error_summary,
+        per_sample_rows,
+    )
 
     points, truth = door()
     turn = axis_angle_to_matrix(np.array([0.0, 1.0, 0.0]), np.radians(90.0))
@@ -73,7 +77,7 @@ def test_per_sample_rows_and_large_errors_say_whether_the_flow_was_wrong(tmp_pat
     records.append({**records[0], "sample_id": "door_9/v000/part1", "errors": {}})  # failed
     assert large_error_summary(records, ["vitacman", "no_normal"]) == {
         "vitacman": {"large": 2, "in_flow": 1}}
-    rows = flow_per_sample_csv(records, ["vitacman"]).splitlines()
+    rows = flow_per_sample_csv(per_sample_rows(records, ["vitacman"])).splitlines()
     assert rows[0].startswith("sample_id,category,joint_type,view_angle_deg,method,error_deg,")
     assert len(rows) == 5 and rows[2].split(",")[5] == "95.0000" and "nan" in rows[4]
     paths = write_flow_diagnosis(tmp_path, records, ["vitacman"])

@@ -393,8 +393,8 @@ def write_flow_diagnosis(out_dir: Path, main: list[dict], names: list[str]) -> d
     paths = {"flow_diagnosis": out_dir / "flow_diagnosis.md",
              "flow_per_sample": out_dir / "flow_per_sample.csv"}
     write_bytes_atomic(paths["flow_diagnosis"], diagnosis_markdown(main, names).encode())
-    write_bytes_atomic(paths["flow_per_sample"], flow_per_sample_csv(main, names).encode())
     rows = per_sample_rows(main, names)
+    write_bytes_atomic(paths["flow_per_sample"], flow_per_sample_csv(rows).encode())
     series = {n: (np.array([r["mean_angle_deg"] for r in rows if r["method"] == n]),
                   np.array([r["error_deg"] for r in rows if r["method"] == n]))
               for n in names if any(r["method"] == n for r in rows)}

@@ -106,14 +106,14 @@ def per_sample_rows(records: Iterable[Mapping], methods: list[str]) -> list[dict
     return rows
 
 
-def flow_per_sample_csv(records: Iterable[Mapping], methods: list[str]) -> str:
-    """`per_sample_rows` as CSV (floats to 4 decimals)."""
+def flow_per_sample_csv(rows: Iterable[Mapping]) -> str:
+    """Rows of `per_sample_rows` as CSV (floats to 4 decimals)."""
     columns = ["sample_id", "category", "joint_type", "view_angle_deg", "method", "error_deg",
                *STATS]
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(columns)
-    for row in per_sample_rows(records, methods):
+    for row in rows:
         writer.writerow([f"{row[c]:.4f}" if isinstance(row[c], float) else row[c]
                          for c in columns])
     return buf.getvalue()
