@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
 from vitacman.assets import CATEGORIES, load_object
 from vitacman.assets.kinematics import rest_link_poses
@@ -154,6 +155,12 @@ def test_annotations_match_the_meshes(case):
 def test_nothing_interpenetrates_at_rest(case):
     """Boxes of different rigid groups (the body, each part) may touch but not overlap."""
     _, folder, model = case
+    pairs = clashing_boxes(folder, model)
+    assert not pairs, pairs[:5]
+
+
+def clashing_boxes(folder, model) -> list[tuple[str, str]]:
+    """Pairs of visual boxes of different rigid groups (the body, each part) that overlap."""
     urdf = read_urdf(model.urdf_path)
     group = {link.name: 0 for link in urdf.links}
     for part in model.movable_parts:
@@ -168,8 +175,7 @@ def test_nothing_interpenetrates_at_rest(case):
     overlap = np.minimum(hi[:, None], hi[None]) - np.maximum(lo[:, None], lo[None])
     owners = np.array(owners)
     clash = (overlap > 1e-5).all(axis=-1) & (owners[:, None] != owners[None])
-    pairs = [(names[i], names[j]) for i, j in zip(*np.nonzero(np.triu(clash)), strict=True)]
-    assert not pairs, pairs[:5]
+    return [(names[i], names[j]) for i, j in zip(*np.nonzero(np.triu(clash)), strict=True)]
 
 
 def test_the_partnet_mobility_form_has_the_same_joints(case, tmp_path):
@@ -299,4 +305,44 @@ def test_flap_doors_turn_about_a_horizontal_edge_with_the_handle_opposite(
             T = joint_transform("revolute", np.array(part.axis), np.array(part.origin), q)
             moved = (door @ T[:3, :3].T + T[:3, 3]).mean(axis=0) - door.mean(axis=0)
             assert moved[0] < 0 and moved[2] * (1 if hinge == "top" else -1) > 0
+        SapienObject(model.urdf_path)
+
+
+@pytest.mark.parametrize("inset", [False, True])
+def test_varied_drawers_are_thin_and_inset_or_overlay(generator_ranges, tmp_path, inset):
+    """assets/storage_furniture=varied_drawers: drawer rows lower than the default's 14 cm, and
+    inset fronts flush with the carcass face (overlay fronts stand in front of it); each drawer
+    still slides straight out (-x) without touching the body at rest."""
+    varied = OmegaConf.to_container(
+        compose("assets", ["assets/storage_furniture=varied_drawers"]).assets.generator,
+        resolve=True,
+    )
+    default = generator_ranges["storage_furniture"]
+    assert default["inset_drawer_probability"] == 0  # default objects kept
+    assert varied["storage_furniture"]["row_min_height"] < default["row_min_height"]
+    assert 0 < varied["storage_furniture"]["inset_drawer_probability"] < 1
+    ranges = {**varied}
+    ranges["storage_furniture"] = {
+        **varied["storage_furniture"], "row": {"drawer": 1}, "rows": [5, 5], "height": [0.6, 0.6],
+        "inset_drawer_probability": 1.0 if inset else 0.0,
+    }
+    for index in range(2):
+        _, folder = make_object(ranges, "storage_furniture", index, tmp_path / f"d{index}")
+        model = load_object(folder)
+        urdf = read_urdf(model.urdf_path)
+        meshes = link_meshes(folder, urdf)
+        face = np.vstack(meshes[urdf.joints[0].child])[:, 0].min()  # the carcass face (-x)
+        assert {p.joint_type for p in model.movable_parts} == {"prismatic"}
+        for part in model.movable_parts:
+            np.testing.assert_allclose(np.abs(part.axis), [1.0, 0.0, 0.0], atol=1e-9)
+            drawer = np.vstack(meshes[part.link])
+            assert np.ptp(drawer[:, 2]) < default["row_min_height"]
+            if inset:
+                assert drawer[:, 0].min() == pytest.approx(face, abs=1e-6)
+            else:
+                assert drawer[:, 0].min() < face - 0.01
+            q = open_amount(part.lower, part.upper)
+            T = joint_transform("prismatic", np.array(part.axis), np.array(part.origin), q)
+            assert T[0, 3] < 0
+        assert not clashing_boxes(folder, model)
         SapienObject(model.urdf_path)

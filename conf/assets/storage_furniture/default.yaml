@@ -13,6 +13,7 @@ row_min_height: 0.14
 # objects; assets/storage_furniture=varied turns it on
 row: {drawer: 3, single_door: 2, double_door: 2, sliding_doors: 0.5, open: 1, flap_door: 0}
 drawers_per_row: [1, 3]
+inset_drawer_probability: 0      # of an object's drawer fronts sitting inside the opening (0: over it)
 drawer_min_width: 0.25
 shelves: [0, 2]                  # shelves behind a door row or in an open row
 hinge_side: {left: 1, right: 1}

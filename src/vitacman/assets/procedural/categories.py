@@ -113,6 +113,17 @@ def _overlay_drawer(
     return _drawer(P, p, f_lo, f_hi, (f_hi[0], y[0], z[0]), (x_back, y[1], z[1]), wall)
 
 
+def _inset_drawer(
+    P: Parts, p: Mapping, x_front: float, x_back: float, y, z, ft: float, wall: float
+):
+    """A drawer whose front sits inside the carcass opening y x z, flush with the carcass face
+    x_front (as a table's drawers sit in its apron), its box reaching back to x_back."""
+    g = P.gap
+    f_lo = np.array([x_front, y[0] + g, z[0] + g])
+    f_hi = np.array([x_front + ft, y[1] - g, z[1] - g])
+    return _drawer(P, p, f_lo, f_hi, (f_hi[0], y[0], z[0]), (x_back, y[1], z[1]), wall)
+
+
 def _shelves(
     P: Parts, cav_lo, cav_hi, z0: float, z1: float, count: int, t: float, material="body"
 ) -> None:
@@ -142,6 +153,8 @@ def storage_furniture(P: Parts, p: Mapping) -> None:
     layouts = [s.choice(p["row"]) for _ in range(min(s.integer(p["rows"]), most))]
     if all(layout == "open" for layout in layouts):
         layouts[0] = "single_door"
+    # drawn only where enabled, so that the objects of configs without inset drawers are kept
+    inset = p.get("inset_drawer_probability", 0) > 0 and s.chance(p["inset_drawer_probability"])
     rows = _split(
         cav_lo[2], cav_hi[2], [_ROW_WEIGHT[r] * s.uniform((0.8, 1.2)) for r in layouts], t
     )
@@ -157,7 +170,10 @@ def storage_furniture(P: Parts, p: Mapping) -> None:
             for (_, y1), (y0_next, _) in zip(columns[:-1], columns[1:], strict=True):
                 P.slab(BODY, (cav_lo[0], y1, z[0]), (cav_hi[0], y0_next, z[1]), "body", "divider")
             for column in columns:
-                _overlay_drawer(P, p, lo[0], cav_hi[0] - g, column, z, t, ft, min(t, 0.012))
+                if inset:
+                    _inset_drawer(P, p, lo[0], cav_hi[0] - g, column, z, ft, min(t, 0.012))
+                else:
+                    _overlay_drawer(P, p, lo[0], cav_hi[0] - g, column, z, t, ft, min(t, 0.012))
             continue
         f_lo, f_hi = _overlay(lo[0], y, z, t, g, ft)
         if layout == "single_door":
