@@ -21,7 +21,9 @@ demo:
   quiet: true                  # each stage's own output to <stage>/stage.log (false: console)
   assets:                      # vitacman-assets: the eight categories, paper split
     per_category: 3
-    overrides: []
+    # the storage furniture with flap doors (bottom- or top-hinged), as table_direction_cpu's
+    # recipe has it (kept on val: docs/results/direction_cpu.md)
+    overrides: ["assets/storage_furniture=varied"]
   dataset:                     # vitacman-build
     overrides: [dataset=smoke, dataset.views_per_object=6, dataset.max_objects_per_split_category=null]
   train:                       # vitacman-train, one run per model
