@@ -40,6 +40,26 @@ def test_a_turned_flow_and_a_noisy_flow():
     assert np.isnan(flat["profile_corr"]) and flat["angle_deg"] == pytest.approx(0.0, abs=1e-6)
 
 
+def test_the_camera_tilt_is_signed_towards_the_camera():
+    """A door 1 m in front of the camera (camera frame, camera at the origin) opening along -z
+    (towards the camera): a prediction turned towards the camera's side reads positive, the
+    same turn the other way negative, a turn about the line to the camera zero."""
+    points, truth = door()
+    points = points + [0.0, 0.0, 1.0]
+    g = points.mean(0)
+    t = truth.mean(0) / np.linalg.norm(truth.mean(0))
+    side = -g - (-g @ t) * t
+    side /= np.linalg.norm(side)
+    axis = np.cross(t, side)  # turns t within the plane of t and the line to the camera
+    for deg in (10.0, -10.0):
+        turned = truth @ axis_angle_to_matrix(axis, np.radians(deg)).T
+        assert flow_stats(points, turned, truth, g)["camera_tilt_deg"] == pytest.approx(deg)
+    about = truth @ axis_angle_to_matrix(side, np.radians(20.0)).T  # out of that plane
+    assert flow_stats(points, about, truth, g)["camera_tilt_deg"] == pytest.approx(0.0, abs=1e-6)
+    head_on = np.tile(-g / np.linalg.norm(g), (len(points), 1))  # the camera along the flow
+    assert np.isnan(flow_stats(points, head_on, head_on, g)["camera_tilt_deg"])
+
+
 def test_no_moving_point_gives_nan_and_tables_group_samples():
     points, truth = door(50)
     assert all(np.isnan(v) for v in flow_stats(points, truth, 0 * truth, points[0]).values())

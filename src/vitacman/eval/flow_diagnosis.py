@@ -12,6 +12,11 @@ Per (sample, network method), over the part's points whose true flow is not zero
                    part, over the RMS predicted flow (0: a rigid motion, as the truth is)
   lever_m          RMS distance of the part's points from the grasp point: how far the local
                    fits are carried
+  camera_tilt_deg  how far the mean predicted flow is turned from the mean true flow towards
+                   the camera (negative: away from it), in the plane of the true flow and the
+                   line from the grasp point to the camera; the frame is the camera's (camera
+                   at the origin); nan when the camera lies along the true flow. A net that
+                   falls back on "the part comes towards the viewer" tilts positive.
 
 Per-sample rows (`per_sample_rows`, the run's `flow_per_sample.csv`) put each sample's
 statistics beside its direction error; `large_error_summary` asks of the estimates more than
@@ -32,7 +37,7 @@ import numpy as np
 from vitacman.geometry import kabsch_flow
 
 STATS = ("angle_deg", "mean_angle_deg", "magnitude_ratio", "profile_corr", "nonrigid",
-         "lever_m")
+         "lever_m", "camera_tilt_deg")
 LARGE_ERROR_DEG = 60.0   # a direction estimate this far off is a failure for the controller
 FLOW_WRONG_DEG = 30.0    # a mean flow this far off the true one already points elsewhere
 
@@ -42,10 +47,23 @@ def _angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                                  (a * b).sum(-1)))
 
 
+def camera_tilt_deg(predicted_mean: np.ndarray, true_mean: np.ndarray,
+                    grasp: np.ndarray) -> float:
+    """Signed angle (deg) of predicted_mean (3,) from true_mean (3,) towards the camera at the
+    origin, seen from grasp (3,) (module docstring); nan when the camera lies along true_mean."""
+    t = true_mean / np.linalg.norm(true_mean)
+    to_camera = -grasp / np.linalg.norm(grasp)
+    across = to_camera - (to_camera @ t) * t
+    if np.linalg.norm(across) < 1e-9:
+        return float("nan")
+    across /= np.linalg.norm(across)
+    return float(np.degrees(np.arctan2(predicted_mean @ across, predicted_mean @ t)))
+
+
 def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
                grasp: np.ndarray, min_flow: float = 1e-9) -> dict[str, float]:
-    """The statistics above for one part: points, predicted, truth (N, 3), grasp (3,), one frame.
-    All nan when no point moves in the truth."""
+    """The statistics above for one part: points, predicted, truth (N, 3), grasp (3,), in the
+    camera frame. All nan when no point moves in the truth."""
     p, f, t = (np.asarray(a, np.float64) for a in (points, predicted, truth))
     t_norm, f_norm = np.linalg.norm(t, axis=1), np.linalg.norm(f, axis=1)
     moving = t_norm > min_flow
@@ -66,6 +84,7 @@ def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
         "nonrigid": float(np.sqrt((residual ** 2).sum(1).mean()) / rms_flow)
         if rms_flow > 0 else float("nan"),
         "lever_m": float(np.sqrt(((p - grasp) ** 2).sum(1).mean())),
+        "camera_tilt_deg": camera_tilt_deg(f.mean(0), t.mean(0), np.asarray(grasp, np.float64)),
     }
 
 
@@ -137,7 +156,8 @@ def diagnosis_markdown(records: list[Mapping], methods: list[str]) -> str:
     """The diagnosis tables (main-table samples): by category and by joint type."""
     titles = {"angle_deg": "flow angle", "mean_angle_deg": "mean-flow angle",
               "magnitude_ratio": "|pred|/|true|", "profile_corr": "profile corr.",
-              "nonrigid": "non-rigidity", "lever_m": "lever (m)"}
+              "nonrigid": "non-rigidity", "lever_m": "lever (m)",
+              "camera_tilt_deg": "tilt to camera"}
     lines = ["Learned flow against the true flow on the same points (main table; medians over "
              "samples; angles in deg; the method's mean direction error beside them):", ""]
     for key in ("category", "joint_type"):
