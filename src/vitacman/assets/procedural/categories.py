@@ -105,22 +105,22 @@ def _drawer(P: Parts, p: Mapping, front_lo, front_hi, opening_lo, opening_hi, wa
     return drawer
 
 
-def _overlay_drawer(
-    P: Parts, p: Mapping, x_front: float, x_back: float, y, z, t: float, ft: float, wall: float
-):
-    """An overlay drawer in the carcass opening y x z, its box reaching back to x_back."""
-    f_lo, f_hi = _overlay(x_front, y, z, t, P.gap, ft)
-    return _drawer(P, p, f_lo, f_hi, (f_hi[0], y[0], z[0]), (x_back, y[1], z[1]), wall)
+def _inset(x_front: float, y: tuple, z: tuple, gap: float, thickness: float):
+    """An inset front inside the opening y x z, flush with the carcass face x_front (as a
+    table's drawers sit in its apron), keeping `gap` to the opening's edges."""
+    lo = np.array([x_front, y[0] + gap, z[0] + gap])
+    hi = np.array([x_front + thickness, y[1] - gap, z[1] - gap])
+    return lo, hi
 
 
-def _inset_drawer(
-    P: Parts, p: Mapping, x_front: float, x_back: float, y, z, ft: float, wall: float
+def _carcass_drawer(
+    P: Parts, p: Mapping, x_front: float, x_back: float, y, z, t: float, ft: float, wall: float,
+    inset: bool = False,
 ):
-    """A drawer whose front sits inside the carcass opening y x z, flush with the carcass face
-    x_front (as a table's drawers sit in its apron), its box reaching back to x_back."""
+    """A drawer in the carcass opening y x z, its front over the opening (`_overlay`) or inside
+    it (`inset`, `_inset`), its box reaching back to x_back."""
     g = P.gap
-    f_lo = np.array([x_front, y[0] + g, z[0] + g])
-    f_hi = np.array([x_front + ft, y[1] - g, z[1] - g])
+    f_lo, f_hi = _inset(x_front, y, z, g, ft) if inset else _overlay(x_front, y, z, t, g, ft)
     return _drawer(P, p, f_lo, f_hi, (f_hi[0], y[0], z[0]), (x_back, y[1], z[1]), wall)
 
 
@@ -154,7 +154,7 @@ def storage_furniture(P: Parts, p: Mapping) -> None:
     if all(layout == "open" for layout in layouts):
         layouts[0] = "single_door"
     # drawn only where enabled, so that the objects of configs without inset drawers are kept
-    inset = p.get("inset_drawer_probability", 0) > 0 and s.chance(p["inset_drawer_probability"])
+    inset = p["inset_drawer_probability"] > 0 and s.chance(p["inset_drawer_probability"])
     rows = _split(
         cav_lo[2], cav_hi[2], [_ROW_WEIGHT[r] * s.uniform((0.8, 1.2)) for r in layouts], t
     )
@@ -170,10 +170,9 @@ def storage_furniture(P: Parts, p: Mapping) -> None:
             for (_, y1), (y0_next, _) in zip(columns[:-1], columns[1:], strict=True):
                 P.slab(BODY, (cav_lo[0], y1, z[0]), (cav_hi[0], y0_next, z[1]), "body", "divider")
             for column in columns:
-                if inset:
-                    _inset_drawer(P, p, lo[0], cav_hi[0] - g, column, z, ft, min(t, 0.012))
-                else:
-                    _overlay_drawer(P, p, lo[0], cav_hi[0] - g, column, z, t, ft, min(t, 0.012))
+                _carcass_drawer(
+                    P, p, lo[0], cav_hi[0] - g, column, z, t, ft, min(t, 0.012), inset
+                )
             continue
         f_lo, f_hi = _overlay(lo[0], y, z, t, g, ft)
         if layout == "single_door":
@@ -297,7 +296,7 @@ def refrigerator(P: Parts, p: Mapping) -> None:
     _shelves(P, cav_lo, cav_hi, main[0], main[1], s.integer(p["shelves"]), 0.006, "metal")
     small = upper if small_on_top else lower
     if layout == "bottom_drawer":
-        _overlay_drawer(P, p, lo[0], cav_hi[0] - g, y, small, t, ft, 0.01)
+        _carcass_drawer(P, p, lo[0], cav_hi[0] - g, y, small, t, ft, 0.01)
     else:
         _door(P, p, *_overlay(lo[0], y, small, t, g, ft), hinge)
 
@@ -437,7 +436,7 @@ def oven(P: Parts, p: Mapping) -> None:
         P.slab(
             BODY, (cav_lo[0], y[0], drawer_z[1]), (cav_hi[0], y[1], cavity[0]), "body", "divider"
         )
-        _overlay_drawer(P, p, lo[0], cav_hi[0] - g, y, drawer_z, t, ft, 0.01)
+        _carcass_drawer(P, p, lo[0], cav_hi[0] - g, y, drawer_z, t, ft, 0.01)
     f_lo, f_hi = _overlay(lo[0], y, cavity, t, g, ft)
     door = P.hinged_panel(BODY, f_lo, f_hi, "bottom", s.uniform(p["door_upper"]), "front")
     if s.chance(p["window_probability"]):
