@@ -64,7 +64,7 @@ def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
                grasp: np.ndarray, min_flow: float = 1e-9) -> dict[str, float]:
     """The statistics above for one part: points, predicted, truth (N, 3), grasp (3,), in the
     camera frame. All nan when no point moves in the truth."""
-    p, f, t = (np.asarray(a, np.float64) for a in (points, predicted, truth))
+    p, f, t, g = (np.asarray(a, np.float64) for a in (points, predicted, truth, grasp))
     t_norm, f_norm = np.linalg.norm(t, axis=1), np.linalg.norm(f, axis=1)
     moving = t_norm > min_flow
     if moving.sum() < 3:
@@ -76,15 +76,16 @@ def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
     rms_flow = np.sqrt((f_norm ** 2).mean())
     corr = (float(np.corrcoef(f_norm, t_norm)[0, 1])
             if f_norm.std() > 0 and t_norm.std() > 0 else float("nan"))
+    f_mean, t_mean = f.mean(0), t.mean(0)
     return {
         "angle_deg": float(np.median(_angles_deg(f, t))),
-        "mean_angle_deg": float(_angles_deg(f.mean(0), t.mean(0))),
+        "mean_angle_deg": float(_angles_deg(f_mean, t_mean)),
         "magnitude_ratio": float(np.median(f_norm / t_norm)),
         "profile_corr": corr,
         "nonrigid": float(np.sqrt((residual ** 2).sum(1).mean()) / rms_flow)
         if rms_flow > 0 else float("nan"),
-        "lever_m": float(np.sqrt(((p - grasp) ** 2).sum(1).mean())),
-        "camera_tilt_deg": camera_tilt_deg(f.mean(0), t.mean(0), np.asarray(grasp, np.float64)),
+        "lever_m": float(np.sqrt(((p - g) ** 2).sum(1).mean())),
+        "camera_tilt_deg": camera_tilt_deg(f_mean, t_mean, g),
     }
 
 
