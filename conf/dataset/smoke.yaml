@@ -15,6 +15,10 @@ azimuth_deg: [-60.0, 60.0]
 elevation_deg: [5.0, 45.0]
 distance: [1.1, 1.8]        # multiples of the object's bounding-box diagonal
 lookat_jitter: 0.05         # m
+# null, or per split the camera keys that replace the four above for that split's objects:
+# dataset.split_cameras='{train:{azimuth_deg:[-80,80],elevation_deg:[0,60]}}': training views
+# from wider angles, val and test views unchanged (each object's views are seeded by its id)
+split_cameras: null
 ambient: [0.2, 0.5]
 light_intensity: [0.5, 1.2]
 randomize_materials: true

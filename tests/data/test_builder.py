@@ -13,7 +13,14 @@ from omegaconf import OmegaConf
 from vitacman.assets.catalog import build_catalog, procedural_catalog
 from vitacman.config import compose
 from vitacman.data import ShardReader, ViewDataset, read_manifest
-from vitacman.data.builder import build_config, run_build, shard_paths
+from vitacman.data.builder import (
+    BuildSettings,
+    build_config,
+    camera_settings,
+    run_build,
+    settings_from_config,
+    shard_paths,
+)
 
 
 @pytest.fixture(scope="module")
@@ -156,3 +163,47 @@ def test_partnet_mobility_object_builds_with_handles_labelled(partnet_dir, tmp_p
     coco = COCO(str(tmp_path / "ds" / "coco" / split / "annotations.json"))
     names = [coco.loadCats(a["category_id"])[0]["name"] for a in coco.loadAnns(coco.getAnnIds())]
     assert names.count("holdable") >= 2 and names.count("movable") >= 2
+
+
+def test_split_cameras_change_that_splits_views_only(asset_index, tmp_path):
+    """Wider training cameras move the training views; the held-out views stay the same
+    samples, and the joint states drawn after the cameras stay the same too."""
+    dataset, render = tiny(asset_index, tmp_path / "a", n_shards=1)
+    wide, _ = tiny(asset_index, tmp_path / "b", n_shards=1,
+                   split_cameras="{train:{azimuth_deg:[70,80],elevation_deg:[50,60]}}")
+    assert wide["split_cameras"] == {"train": {"azimuth_deg": [70, 80],
+                                               "elevation_deg": [50, 60]}}
+    for config in (dataset, wide):
+        run_build(config, render, seed=0, shard=None, progress=False)
+    a, b = ({s["sample_id"]: s for s in ViewDataset(tmp_path / name / "manifest.json")}
+            for name in "ab")
+    assert sorted(a) == sorted(b) and {s["split"] for s in a.values()} == {"train", "test"}
+    for sample_id, s in b.items():
+        np.testing.assert_array_equal(s["qpos"], a[sample_id]["qpos"])
+        if s["split"] == "test":
+            np.testing.assert_array_equal(s["T_world_cam"], a[sample_id]["T_world_cam"])
+            np.testing.assert_array_equal(s["points"], a[sample_id]["points"])
+        else:  # the optical axis (camera z, in the world) looks down 50-60 deg less jitter
+            down = np.degrees(np.arcsin(-s["T_world_cam"][2, 2]))
+            assert 40 < down < 70, down
+            assert not np.allclose(s["T_world_cam"], a[sample_id]["T_world_cam"])
+
+
+@pytest.mark.parametrize("split_cameras, message", [
+    ({"training": {"azimuth_deg": [0, 1]}}, "unknown split"),
+    ({"train": {"azimuth": [0, 1]}}, "unknown keys"),
+    ({"train": {"elevation_deg": [40, 10]}}, "low <= high"),
+])
+def test_bad_split_cameras_are_refused(split_cameras, message):
+    dataset = OmegaConf.to_container(compose("build", []).dataset, resolve=True)
+    render = OmegaConf.to_container(compose("build", []).render, resolve=True)
+    with pytest.raises(ValueError, match=message):
+        settings_from_config({**dataset, "split_cameras": split_cameras}, render)
+
+
+def test_split_cameras_replace_only_the_keys_given():
+    settings = BuildSettings(split_cameras={"train": {"azimuth_deg": [-80, 80]}})
+    assert camera_settings(settings, "train") == {
+        "azimuth_deg": (-80, 80), "elevation_deg": (5.0, 45.0), "distance": (1.1, 1.8),
+        "lookat_jitter": 0.05}
+    assert camera_settings(settings, "val")["azimuth_deg"] == (-60.0, 60.0)

@@ -58,6 +58,37 @@ class BuildSettings:
     flow_delta_revolute: float = 0.02
     flow_delta_prismatic: float = 0.02
     render: dict = field(default_factory=dict)
+    # split -> camera keys that replace the four above for that split's objects, e.g.
+    # {"train": {"azimuth_deg": (-80, 80)}}: training views from wider angles, val and test as is
+    split_cameras: dict = field(default_factory=dict)
+
+
+CAMERA_KEYS = ("azimuth_deg", "elevation_deg", "distance", "lookat_jitter")
+
+
+def camera_settings(settings: BuildSettings, split: str) -> dict:
+    """The camera sampling of one split's objects: the build's, with that split's
+    `split_cameras` entry on top (ranges as tuples)."""
+    values = {key: getattr(settings, key) for key in CAMERA_KEYS}
+    values.update(settings.split_cameras.get(split, {}))
+    return {k: tuple(v) if isinstance(v, list | tuple) else v for k, v in values.items()}
+
+
+def check_split_cameras(split_cameras: dict) -> None:
+    """Refuse a `split_cameras` entry for an unknown split or with keys other than the
+    camera's, and ranges that are not (low, high) with low <= high."""
+    for split, keys in split_cameras.items():
+        if split not in SPLITS:
+            raise ValueError(f"dataset.split_cameras: unknown split {split!r} (one of {SPLITS})")
+        unknown = set(keys) - set(CAMERA_KEYS)
+        if unknown:
+            raise ValueError(f"dataset.split_cameras.{split}: unknown keys {sorted(unknown)} "
+                             f"(camera keys: {list(CAMERA_KEYS)})")
+        for key in set(keys) - {"lookat_jitter"}:
+            low_high = keys[key]
+            if len(low_high) != 2 or low_high[0] > low_high[1]:
+                raise ValueError(f"dataset.split_cameras.{split}.{key}: expected [low, high] "
+                                 f"with low <= high, got {list(low_high)}")
 
 
 def select_objects(entries: Sequence[IndexEntry], settings: BuildSettings) -> list[IndexEntry]:
@@ -89,8 +120,11 @@ def shard_fingerprint(entries: Sequence[IndexEntry], settings: BuildSettings,
                       seed: int) -> str:
     """A hash of what decides a shard's samples: its objects, the settings, the seed and the
     view seeding (by object id). A finished shard is reused only when it matches."""
+    described = asdict(settings)
+    if not described["split_cameras"]:  # the key came later: older shards stay reusable
+        del described["split_cameras"]
     record = {"objects": [e.model.object_id for e in entries], "seed": seed,
-              "view_seeding": "object_id", "settings": asdict(settings)}
+              "view_seeding": "object_id", "settings": described}
     return hashlib.sha256(json.dumps(record, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -106,11 +140,8 @@ def _render_object(entry: IndexEntry, settings: BuildSettings, seed: int,
     if settings.randomize_materials:
         scene.randomize_materials(rng)
     joints = sim.JointSampling(settings.joint_mode, settings.partial_max)
-    cameras = sim.sample_cameras(
-        scene.bounds(), settings.views_per_object, rng,
-        sim.CameraSampling(tuple(settings.azimuth_deg), tuple(settings.elevation_deg),
-                           tuple(settings.distance), settings.lookat_jitter),
-    )
+    cameras = sim.sample_cameras(scene.bounds(), settings.views_per_object, rng,
+                                 sim.CameraSampling(**camera_settings(settings, entry.split)))
     view_settings = sim.ViewSettings(settings.max_points, settings.min_visible_points,
                                      settings.flow_delta_revolute, settings.flow_delta_prismatic)
     samples, skipped = [], []
@@ -244,6 +275,8 @@ def settings_from_config(dataset: dict, render: dict) -> BuildSettings:
     if unknown:
         raise ValueError(f"dataset config: unknown keys {sorted(unknown)}")
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in dataset.items() if k in known}
+    values["split_cameras"] = values.get("split_cameras") or {}  # null in the config: none
+    check_split_cameras(values["split_cameras"])
     return BuildSettings(**values, render=render)
 
 
