@@ -29,6 +29,7 @@ ROLLOUT = ["eval.max_parts=1", "eval.controllers=[tacman]", "eval.oracle_rotated
 # experiment -> (entry point's primary config, shrinking overrides)
 EXPERIMENTS = {
     "flownet_smoke": ("train", FLOW),
+    "flownet_smoke_wide": ("train", FLOW),
     "flownet_paper": ("train", FLOW),
     "detector_smoke": ("train", DETECTOR),
     "detector_cpu": ("train", DETECTOR),
