@@ -193,6 +193,7 @@ def test_split_cameras_change_that_splits_views_only(asset_index, tmp_path):
     ({"training": {"azimuth_deg": [0, 1]}}, "unknown split"),
     ({"train": {"azimuth": [0, 1]}}, "unknown keys"),
     ({"train": {"elevation_deg": [40, 10]}}, "low <= high"),
+    ({"val": {"distance": 1.5}}, "low <= high"),
 ])
 def test_bad_split_cameras_are_refused(split_cameras, message):
     dataset = OmegaConf.to_container(compose("build", []).dataset, resolve=True)

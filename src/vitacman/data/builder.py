@@ -86,9 +86,10 @@ def check_split_cameras(split_cameras: dict) -> None:
                              f"(camera keys: {list(CAMERA_KEYS)})")
         for key in set(keys) - {"lookat_jitter"}:
             low_high = keys[key]
-            if len(low_high) != 2 or low_high[0] > low_high[1]:
+            if (not isinstance(low_high, list | tuple) or len(low_high) != 2
+                    or low_high[0] > low_high[1]):
                 raise ValueError(f"dataset.split_cameras.{split}.{key}: expected [low, high] "
-                                 f"with low <= high, got {list(low_high)}")
+                                 f"with low <= high, got {low_high!r}")
 
 
 def select_objects(entries: Sequence[IndexEntry], settings: BuildSettings) -> list[IndexEntry]:
