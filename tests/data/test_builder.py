@@ -195,9 +195,8 @@ def test_split_cameras_change_that_splits_views_only(asset_index, tmp_path):
     ({"train": {"elevation_deg": [40, 10]}}, "low <= high"),
     ({"val": {"distance": 1.5}}, "low <= high"),
 ])
-def test_bad_split_cameras_are_refused(split_cameras, message):
-    dataset = OmegaConf.to_container(compose("build", []).dataset, resolve=True)
-    render = OmegaConf.to_container(compose("build", []).render, resolve=True)
+def test_bad_split_cameras_are_refused(split_cameras, message, tmp_path):
+    dataset, render = build_config(tmp_path / "index.json", tmp_path / "dataset")
     with pytest.raises(ValueError, match=message):
         settings_from_config({**dataset, "split_cameras": split_cameras}, render)
 
