@@ -36,6 +36,18 @@ def test_paper_split_holds_out_four_categories():
         assert (counts[(c, "train")], counts[(c, "val")], counts[(c, "test")]) == (0, 0, 10)
 
 
+def test_a_val_category_trains_no_net():
+    split = split_config("paper_val_microwave")
+    assert split["test"] == split_config("paper")["test"]
+    objs = objects(10)
+    counts = tally(assign_splits(objs, split, seed=0), objs)
+    assert (counts[("microwave", "train")], counts[("microwave", "val")]) == (0, 10)
+    for c in split["train"]:
+        assert (counts[(c, "train")], counts[(c, "val")], counts[(c, "test")]) == (8, 2, 0)
+    for c in split["test"]:
+        assert counts[(c, "test")] == 10
+
+
 def test_splits_are_seeded_and_independent_of_order():
     paper, objs = split_config("paper"), objects(10)
     a = assign_splits(objs, paper, seed=0)
@@ -52,10 +64,14 @@ def test_random_split_is_stratified():
 
 
 def test_bad_splits():
-    with pytest.raises(ValueError, match="'chair' is in neither train nor test"):
+    with pytest.raises(ValueError, match="'chair' is in none of train, val and test"):
         assign_splits({"x": "chair"}, split_config("paper"), 0)
     with pytest.raises(ValueError, match=r"\['door'\] in train and test"):
         assign_splits({}, {"by": "category", "train": ["door"], "test": ["door"]}, 0)
+    with pytest.raises(ValueError, match=r"\['oven'\] in val and test"):
+        assign_splits({}, {"by": "category", "train": [], "val": ["oven"], "test": ["oven"]}, 0)
+    with pytest.raises(ValueError, match=r"\['door'\] in train and val"):
+        assign_splits({}, {"by": "category", "train": ["door"], "val": ["door"], "test": []}, 0)
     with pytest.raises(ValueError, match="sum to 1"):
         assign_splits({}, {"by": "object", "fractions": {"train": 0.5, "test": 0.2}}, 0)
     with pytest.raises(ValueError, match="split.by"):

@@ -153,7 +153,7 @@ def report_markdown(root: Path, records: Sequence[StageRecord], demo: Mapping,
         lines += ["", "## Training", "", *_training_section(trained, root)]
     studies = [r for r in records if r.name.startswith("select_")]
     if studies:
-        lines += ["", "## Settings chosen on the val split (training categories)", ""]
+        lines += ["", "## Settings chosen on the val split", ""]
         for r in studies:
             lines += [(r.folder / "study.md").read_text().strip(), ""]
     if "direction" in by_name:
