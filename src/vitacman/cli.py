@@ -121,7 +121,8 @@ def train(cfg: DictConfig) -> None:
 # eval=<name> -> the module whose `run_eval(cfg, out_dir) -> str` (a printable summary) runs it
 EVALUATORS = {"direction": "vitacman.eval.direction",
               "detection": "vitacman.eval.detection",
-              "rollout": "vitacman.eval.rollout"}
+              "rollout": "vitacman.eval.rollout",
+              "compare": "vitacman.eval.compare"}
 
 
 @hydra.main(config_name="eval", **_MAIN)
