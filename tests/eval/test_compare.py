@@ -24,9 +24,9 @@ def write_rows(folder, rows):
         writer.writerows(rows)
 
 
-def errors(seed, n, shift):
+def errors(seed, n):
     rng = np.random.default_rng(seed)
-    return rng.uniform(1, 30, n), rng.uniform(1, 30, n) + shift
+    return rng.uniform(1, 30, n), rng.uniform(1, 30, n)
 
 
 def direction_runs(tmp_path):
@@ -34,7 +34,7 @@ def direction_runs(tmp_path):
     w/o normal; seed 1 has one sample only in the baseline, one on other points, one failure."""
     truth = {}
     for seed in (0, 1):
-        ours, other = errors(seed, 12, 0.0)
+        ours, other = errors(seed, 12)
         ids = [f"{'door' if i % 3 else 'table'}_{i:04d}/v000/part1" for i in range(12)]
         base = [(k, k.split("_")[0], 500, "main", f"{a:.4f}", f"{b:.4f}")
                 for k, a, b in zip(ids, ours, other, strict=True)]

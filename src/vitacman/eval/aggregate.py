@@ -47,12 +47,9 @@ def pooled_pairs(per_sample_files: list[Path], reference: str, grasp: str = "cen
     """One-sided paired tests of `reference` against every other method over the main-table
     samples of all runs together (seeds draw different objects: the samples are independent),
     from their per_sample.csv files; pairs where both methods gave a direction."""
-    import csv
+    from vitacman.eval.compare import main_rows
 
-    rows = []
-    for path in per_sample_files:
-        with open(path, newline="") as f:
-            rows += [r for r in csv.DictReader(f) if r["set"] == "main"]
+    rows = [r for path in per_sample_files for r in main_rows(path).values()]
     if not rows:
         return {}
     prefix = f"{grasp}:"

@@ -42,9 +42,9 @@ def stage_folder(root: Path, seed: int, stage: str) -> tuple[Path, dict]:
     return folder, {}
 
 
-def main_rows(folder: Path) -> dict[str, dict]:
-    """sample_id -> row of the main-table samples of `folder`/per_sample.csv."""
-    with open(folder / "per_sample.csv", newline="") as f:
+def main_rows(per_sample_csv: Path) -> dict[str, dict]:
+    """sample_id -> row of the main-table samples of a per_sample.csv (eval=direction's)."""
+    with open(per_sample_csv, newline="") as f:
         return {r["sample_id"]: r for r in csv.DictReader(f) if r["set"] == "main"}
 
 
@@ -76,7 +76,7 @@ def pair_samples(baseline: dict[str, dict], candidate: dict[str, dict],
     return keep, left_out
 
 
-def _means(rows: dict[str, dict], keys: list[str], column: str, failure_deg: float) -> np.ndarray:
+def _errors(rows: dict[str, dict], keys: list[str], column: str, failure_deg: float) -> np.ndarray:
     return np.array([error_deg(rows[k][column], failure_deg) for k in keys])
 
 
@@ -94,7 +94,7 @@ def compare_runs(baseline: Path, candidate: Path, seeds: Sequence[int], stage: s
     for seed in seeds:
         (b_dir, b_params), (c_dir, c_params) = (stage_folder(r, seed, stage)
                                                 for r in (baseline, candidate))
-        b_rows, c_rows = main_rows(b_dir), main_rows(c_dir)
+        b_rows, c_rows = (main_rows(d / "per_sample.csv") for d in (b_dir, c_dir))
         keys, left_out = pair_samples(b_rows, c_rows, categories)
         if not keys:
             raise ValueError(f"seed {seed}: the two runs share no main-table sample")
@@ -105,7 +105,7 @@ def compare_runs(baseline: Path, candidate: Path, seeds: Sequence[int], stage: s
             column = f"{grasp}:{m}"
             if column not in b_rows[keys[0]] or column not in c_rows[keys[0]]:
                 raise ValueError(f"seed {seed}: no column {column!r} in both runs' {stage}")
-            x, y = (_means(rows, keys, column, failure_deg) for rows in (b_rows, c_rows))
+            x, y = (_errors(rows, keys, column, failure_deg) for rows in (b_rows, c_rows))
             pooled[m][0].extend(x)
             pooled[m][1].extend(y)
             pooled[m][2].extend(cats)
