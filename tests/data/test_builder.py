@@ -20,6 +20,7 @@ from vitacman.data.builder import (
     run_build,
     settings_from_config,
     shard_paths,
+    views_per_object,
 )
 
 
@@ -166,18 +167,22 @@ def test_partnet_mobility_object_builds_with_handles_labelled(partnet_dir, tmp_p
 
 
 def test_split_cameras_change_that_splits_views_only(asset_index, tmp_path):
-    """Wider training cameras move the training views; the held-out views stay the same
-    samples."""
+    """Wider training cameras, and fewer of them, move the training views; the held-out views
+    stay the same samples."""
     dataset, render = tiny(asset_index, tmp_path / "a", n_shards=1)
-    wide, _ = tiny(asset_index, tmp_path / "b", n_shards=1,
-                   split_cameras="{train:{azimuth_deg:[70,80],elevation_deg:[50,60]}}")
+    wide, _ = tiny(asset_index, tmp_path / "b", n_shards=1, split_cameras=(
+        "{train:{azimuth_deg:[70,80],elevation_deg:[50,60],views_per_object:1}}"))
     assert wide["split_cameras"] == {"train": {"azimuth_deg": [70, 80],
-                                               "elevation_deg": [50, 60]}}
+                                               "elevation_deg": [50, 60], "views_per_object": 1}}
     for config in (dataset, wide):
         run_build(config, render, seed=0, shard=None, progress=False)
     a, b = ({s["sample_id"]: s for s in ViewDataset(tmp_path / name / "manifest.json")}
             for name in "ab")
-    assert sorted(a) == sorted(b) and {s["split"] for s in a.values()} == {"train", "test"}
+    assert {s["split"] for s in a.values()} == {"train", "test"}
+    held_out = sorted(i for i, s in a.items() if s["split"] == "test")
+    assert sorted(i for i, s in b.items() if s["split"] == "test") == held_out
+    assert any(s["split"] == "train" for s in b.values())  # one view per training object
+    assert all(i.endswith("/v000") for i, s in b.items() if s["split"] == "train")
     for sample_id, s in b.items():
         if s["split"] == "test":
             np.testing.assert_array_equal(s["qpos"], a[sample_id]["qpos"])
@@ -194,6 +199,8 @@ def test_split_cameras_change_that_splits_views_only(asset_index, tmp_path):
     ({"train": {"azimuth": [0, 1]}}, "unknown keys"),
     ({"train": {"elevation_deg": [40, 10]}}, "low <= high"),
     ({"val": {"distance": 1.5}}, "low <= high"),
+    ({"train": {"views_per_object": 0}}, "positive integer"),
+    ({"train": {"views_per_object": 2.5}}, "positive integer"),
 ])
 def test_bad_split_cameras_are_refused(split_cameras, message, tmp_path):
     dataset, render = build_config(tmp_path / "index.json", tmp_path / "dataset")
@@ -207,3 +214,9 @@ def test_split_cameras_replace_only_the_keys_given():
         "azimuth_deg": (-80, 80), "elevation_deg": (5.0, 45.0), "distance": (1.1, 1.8),
         "lookat_jitter": 0.05}
     assert camera_settings(settings, "val")["azimuth_deg"] == (-60.0, 60.0)
+
+
+def test_split_views_per_object_replace_the_builds():
+    settings = BuildSettings(views_per_object=20, split_cameras={"train": {"views_per_object": 10}})
+    assert views_per_object(settings, "train") == 10 and views_per_object(settings, "val") == 20
+    assert "views_per_object" not in camera_settings(settings, "train")

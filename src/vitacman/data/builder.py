@@ -58,8 +58,9 @@ class BuildSettings:
     flow_delta_revolute: float = 0.02
     flow_delta_prismatic: float = 0.02
     render: dict = field(default_factory=dict)
-    # split -> camera keys that replace the four above for that split's objects, e.g.
-    # {"train": {"azimuth_deg": (-80, 80)}}: training views from wider angles, val and test as is
+    # split -> camera keys (the four above, or views_per_object) that replace the build's for
+    # that split's objects, e.g. {"train": {"azimuth_deg": (-80, 80)}}: training views from
+    # wider angles, val and test as is
     split_cameras: dict = field(default_factory=dict)
 
 
@@ -70,8 +71,16 @@ def camera_settings(settings: BuildSettings, split: str) -> dict:
     """The camera sampling of one split's objects: the build's, with that split's
     `split_cameras` entry on top (ranges as tuples)."""
     values = {key: getattr(settings, key) for key in CAMERA_KEYS}
-    values.update(settings.split_cameras.get(split, {}))
+    values.update((k, v) for k, v in settings.split_cameras.get(split, {}).items()
+                  if k in CAMERA_KEYS)
     return {k: tuple(v) if isinstance(v, list | tuple) else v for k, v in values.items()}
+
+
+def views_per_object(settings: BuildSettings, split: str) -> int:
+    """How many views each of one split's objects gets: the build's, or its `split_cameras`
+    entry's."""
+    return int(settings.split_cameras.get(split, {}).get("views_per_object",
+                                                          settings.views_per_object))
 
 
 def check_split_cameras(split_cameras: dict) -> None:
@@ -80,11 +89,15 @@ def check_split_cameras(split_cameras: dict) -> None:
     for split, keys in split_cameras.items():
         if split not in SPLITS:
             raise ValueError(f"dataset.split_cameras: unknown split {split!r} (one of {SPLITS})")
-        unknown = set(keys) - set(CAMERA_KEYS)
+        unknown = set(keys) - {*CAMERA_KEYS, "views_per_object"}
         if unknown:
             raise ValueError(f"dataset.split_cameras.{split}: unknown keys {sorted(unknown)} "
-                             f"(camera keys: {list(CAMERA_KEYS)})")
-        for key in set(keys) - {"lookat_jitter"}:
+                             f"(camera keys: {[*CAMERA_KEYS, 'views_per_object']})")
+        views = keys.get("views_per_object", 1)
+        if isinstance(views, bool) or not isinstance(views, int) or views < 1:
+            raise ValueError(f"dataset.split_cameras.{split}.views_per_object: expected a "
+                             f"positive integer, got {views!r}")
+        for key in set(keys) - {"lookat_jitter", "views_per_object"}:
             low_high = keys[key]
             if (not isinstance(low_high, list | tuple) or len(low_high) != 2
                     or low_high[0] > low_high[1]):
@@ -141,7 +154,7 @@ def _render_object(entry: IndexEntry, settings: BuildSettings, seed: int,
     if settings.randomize_materials:
         scene.randomize_materials(rng)
     joints = sim.JointSampling(settings.joint_mode, settings.partial_max)
-    cameras = sim.sample_cameras(scene.bounds(), settings.views_per_object, rng,
+    cameras = sim.sample_cameras(scene.bounds(), views_per_object(settings, entry.split), rng,
                                  sim.CameraSampling(**camera_settings(settings, entry.split)))
     view_settings = sim.ViewSettings(settings.max_points, settings.min_visible_points,
                                      settings.flow_delta_revolute, settings.flow_delta_prismatic)
@@ -186,8 +199,9 @@ def build_shard(entries: Sequence[IndexEntry], shard: int, root: Path,
     samples, skipped, failures = [], [], []
     with contextlib.ExitStack() as stack:
         writer, coco = None, {}
-        bar = stack.enter_context(tqdm(total=len(mine) * settings.views_per_object,
-                                       desc=f"shard {shard}", unit="view", disable=not progress))
+        total = sum(views_per_object(settings, entry.split) for entry in mine)
+        bar = stack.enter_context(tqdm(total=total, desc=f"shard {shard}", unit="view",
+                                       disable=not progress))
         for entry in mine:
             try:
                 views, skips = _render_object(entry, settings, seed, bar)
