@@ -5,6 +5,7 @@ dataset: ${paths.data_dir}/datasets/smoke_procedural_seed0   # a vitacman-build 
 num_points: 8192
 batch_size: 32
 num_workers: 4
+crop_margin: ${oc.select:model.net.crop_margin,null}   # the model's: null, or a window around the part
 min_part_points: 50        # parts with fewer stored points in a view are not samples
 cache_views: false         # keep decoded views in memory (small datasets, num_workers 0)
 torch_threads: null        # torch intra-op threads of the training process; null: torch's default

@@ -14,6 +14,8 @@ net:
   dropout: 0.5
   output_scale: 0.01       # metres per output unit: the head predicts centimetres
   mask_output: true        # flow x movable mask: exactly zero off the part (the target is)
+  crop_margin: null        # null: the net sees the scene (the paper); a number: only the points
+                           # in the part's box grown by that many box diagonals (training and use)
 loss:
   eps: 1.0e-3              # metres (L1): relative-term floor for zero-flow points; see models/losses.py
 optim:

@@ -141,3 +141,19 @@ def test_normal_noise_tilts_unit_normals_only(dataset):
     assert 0.08 < tilt.mean() < 0.17
     for key in ("points", "flow", "mask"):
         np.testing.assert_array_equal(b[key], a[key])
+
+
+def test_a_crop_margin_samples_the_window_around_the_part_only(dataset):
+    from vitacman.geometry import part_window
+
+    whole = FlowPartDataset(dataset / "manifest.json", "train", 128)
+    crop = FlowPartDataset(dataset / "manifest.json", "train", 128, crop_margin=0.1)
+    fractions = []
+    for i in range(len(crop)):
+        item, view = crop[i], crop.views[int(crop.index[i, 0])]
+        window = part_window(view["points"], view["movable"] == item["part"], 0.1)
+        rows = {tuple(p) for p in view["points"][window]}
+        assert all(tuple(p) in rows for p in item["points"])
+        fractions.append((item["mask"].mean(), whole[i]["mask"].mean()))
+    cropped, scene = np.mean(fractions, axis=0)
+    assert cropped > scene  # the window holds more of the part than the scene does

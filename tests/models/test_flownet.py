@@ -110,3 +110,28 @@ def test_memoized_predictions_are_shared_by_predictors_of_one_net(tmp_path):
     assert network_flow(ckpt, "flownet", 256)(view, 1) is not fresh
     other_part = network_flow(ckpt, "flownet", 256, memoize=True)(view, 0)
     assert other_part is not first
+
+
+def test_a_net_trained_on_part_windows_sees_only_the_window(tmp_path):
+    """With the checkpoint's crop_margin, the predictor feeds the net the window around part k
+    only: the points outside get zero flow, those inside what the net predicts on the window."""
+    import numpy as np
+
+    from vitacman.geometry import part_window
+    from vitacman.models.flow_predictor import network_flow
+
+    config = {"name": "flownet", "kind": "vitacman",
+              "net": {**TINY_NET, "mask_output": False, "crop_margin": 0.0}}
+    net = build_net(config)
+    torch.nn.init.normal_(net.mlp_out[-1].weight)  # a nonzero prediction everywhere
+    ckpt = tmp_path / "model.pt"
+    torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, ckpt)
+    gen = np.random.default_rng(0)
+    points = gen.random((600, 3), dtype=np.float32)
+    movable = (np.all(np.abs(points - 0.5) < 0.2, axis=1)).astype(np.int64)
+    view = {"points": points, "normals": gen.standard_normal((600, 3)).astype(np.float32),
+            "movable": movable}
+    flow = network_flow(ckpt, "flownet", 128)(view, 1)
+    window = part_window(points, movable == 1, 0.0)
+    assert 0 < window.sum() < len(points)
+    assert np.all(flow[~window] == 0) and np.all(np.abs(flow[window]).sum(1) > 0)

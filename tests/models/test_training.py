@@ -127,6 +127,17 @@ def test_init_from_is_checked(trained, synthetic_dataset, tmp_path):
         run_training(compose("train", base + [f"init_from={tmp_path / 'nope.ckpt'}"]))
 
 
+def test_a_net_trained_on_part_windows_records_its_margin(synthetic_dataset, tmp_path):
+    """model.net.crop_margin reaches the datamodule and the checkpoint (what `network_flow`
+    crops with); a datamodule set apart from the model is refused."""
+    base = train_overrides(synthetic_dataset, tmp_path, epochs=1)
+    result = run_training(compose("train", base + ["model.net.crop_margin=0.1"]))
+    assert load_flow_model(result.best).crop_margin == 0.1
+    assert load_flow_model(result.weights).crop_margin == 0.1
+    with pytest.raises(ValueError, match="must equal model.net.crop_margin"):
+        run_training(compose("train", base + ["datamodule.crop_margin=0.1"]))
+
+
 def test_a_checkpoint_of_another_model_is_refused(trained, synthetic_dataset, tmp_path):
     _, result = trained
     cfg = compose("train", train_overrides(synthetic_dataset, tmp_path, model="flowbot3d")

@@ -8,18 +8,20 @@ Each sample is a fixed-size cloud, camera frame:
     joint_type int64 (0 revolute, 1 prismatic)   joint_axis, joint_origin (3,)   open_sign
     sample_id str   part int (k, 1-based)
 
-P = `num_points`: a random subset of the view's points (with replacement when it has fewer),
-drawn from `numpy.random.default_rng([seed, index, epoch])` (epoch fixed at 0 outside
-training), so a run is reproducible whatever the number of workers. Training augmentations
-(`augment`, each off at its default, applied in this order): `rotate_deg`, a random rotation
-about the camera's vertical (y) axis of points, normals, flow and the joint axis/origin
-together; `jitter_sigma`, Gaussian jitter of the points (clipped at `jitter_clip`); `scale`,
-a uniform factor from [lo, hi] on points, flow and joint origin (about the camera centre: the
-object grows with its opening, normals and axis unchanged); `dropout_max`, PointNet++'s input
-dropout, each point replaced by the cloud's first one with a probability drawn from
-[0, dropout_max] (every field together, so the cloud keeps its size); `normal_sigma`, Gaussian
-noise of that standard deviation added to each unit normal, then renormalised (about
-`normal_sigma` rad of tilt; a zero normal stays zero).
+P = `num_points`: a random subset of the view's points (with replacement when it has fewer), or
+with `crop_margin` of the points in the window around the part
+(`vitacman.geometry.part_window`: its box grown by that many box diagonals), drawn from
+`numpy.random.default_rng([seed, index, epoch])` (epoch fixed at 0 outside training), so a run
+is reproducible whatever the number of workers. Training augmentations (`augment`, each off at
+its default, applied in this order): `rotate_deg`, a random rotation about the camera's
+vertical (y) axis of points, normals, flow and the joint axis/origin together; `jitter_sigma`,
+Gaussian jitter of the points (clipped at `jitter_clip`); `scale`, a uniform factor from [lo,
+hi] on points, flow and joint origin (about the camera centre: the object grows with its
+opening, normals and axis unchanged); `dropout_max`, PointNet++'s input dropout, each point
+replaced by the cloud's first one with a probability drawn from [0, dropout_max] (every field
+together, so the cloud keeps its size); `normal_sigma`, Gaussian noise of that standard
+deviation added to each unit normal, then renormalised (about `normal_sigma` rad of tilt; a
+zero normal stays zero).
 `cache_views`: keep each decoded view in memory after its first read (per process; for small
 datasets read by the main process, where decompressing the shards every epoch costs more than
 a training step).
@@ -46,6 +48,7 @@ from torch.utils.data import DataLoader, Dataset, default_collate
 
 from vitacman.data.manifest import read_manifest
 from vitacman.data.shards import ViewDataset
+from vitacman.geometry.crop import part_window
 
 FIELDS = ("points", "normals", "movable", "flows", "joint_type", "joint_axis", "joint_origin",
           "open_sign")
@@ -71,8 +74,9 @@ def rotation_y(angle: float) -> np.ndarray:
 class FlowPartDataset(Dataset):
     def __init__(self, manifest: str | os.PathLike, split: str, num_points: int,
                  min_part_points: int = 50, seed: int = 0, augment: Mapping | None = None,
-                 cache_views: bool = False):
+                 cache_views: bool = False, crop_margin: float | None = None):
         self.views = ViewDataset(manifest, fields=FIELDS, split=split)
+        self.crop_margin = crop_margin
         self.cache: dict[int, dict] | None = {} if cache_views else None
         self.split, self.num_points, self.seed = split, int(num_points), int(seed)
         self.augment = {**DEFAULT_AUGMENT, **(augment or {})}
@@ -102,9 +106,11 @@ class FlowPartDataset(Dataset):
         v, k = (int(x) for x in self.index[i])
         view = self.view(v)
         rng = np.random.default_rng([self.seed, i, self.epoch])
-        n = len(view["points"])
-        take = (rng.permutation(n)[: self.num_points] if n >= self.num_points
-                else rng.integers(0, n, self.num_points))
+        seen = (np.arange(len(view["points"])) if self.crop_margin is None else np.flatnonzero(
+            part_window(view["points"], view["movable"] == k, self.crop_margin)))
+        n = len(seen)
+        take = seen[rng.permutation(n)[: self.num_points] if n >= self.num_points
+                    else rng.integers(0, n, self.num_points)]
         points, normals = view["points"][take], view["normals"][take]
         flow, mask = view["flows"][k - 1][take], (view["movable"][take] == k)
         axis, origin = view["joint_axis"][k - 1], view["joint_origin"][k - 1]
@@ -152,7 +158,7 @@ class FlowDataModule(pl.LightningDataModule):
                  num_workers: int = 0, min_part_points: int = 50, seed: int = 0,
                  augment: Mapping | None = None, train_split: str = "train",
                  val_split: str = "val", cache_views: bool = False,
-                 torch_threads: int | None = None):
+                 torch_threads: int | None = None, crop_margin: float | None = None):
         super().__init__()
         self.manifest_path = find_manifest(dataset)
         manifest = read_manifest(self.manifest_path)  # ValueError on a wrong format version
@@ -166,6 +172,7 @@ class FlowDataModule(pl.LightningDataModule):
         self.num_points, self.batch_size, self.num_workers = num_points, batch_size, num_workers
         self.min_part_points, self.seed, self.cache_views = min_part_points, seed, cache_views
         self.torch_threads = torch_threads
+        self.crop_margin = None if crop_margin is None else float(crop_margin)
         self.augment = dict(augment or {})
         self.splits = (train_split, val_split)
         self.train_set: FlowPartDataset | None = None
@@ -179,10 +186,11 @@ class FlowDataModule(pl.LightningDataModule):
         train, val = self.splits
         self.train_set = FlowPartDataset(self.manifest_path, train, self.num_points,
                                          self.min_part_points, self.seed, self.augment,
-                                         self.cache_views)
+                                         self.cache_views, self.crop_margin)
         self.val_set = FlowPartDataset(self.manifest_path, val, self.num_points,
                                        self.min_part_points, self.seed + 1,
-                                       cache_views=self.cache_views)
+                                       cache_views=self.cache_views,
+                                       crop_margin=self.crop_margin)
         for name, ds in ((train, self.train_set), (val, self.val_set)):
             if len(ds) == 0:
                 raise ValueError(f"{self.manifest_path.parent}: no {name!r} view has a movable "

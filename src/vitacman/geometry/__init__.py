@@ -8,6 +8,7 @@ from vitacman.geometry.camera import (
     project_points,
     unproject_depth,
 )
+from vitacman.geometry.crop import part_window
 from vitacman.geometry.kabsch import KabschResult, kabsch, kabsch_flow, rigid_fit
 from vitacman.geometry.neighbors import knn_indices
 from vitacman.geometry.se3 import (
@@ -41,6 +42,6 @@ __all__ = [
     "frechet_mean_s2", "geodesic_distance", "invert_transform", "joint_direction",
     "joint_transform", "kabsch", "kabsch_flow", "kappa_from_resultant", "knn_indices", "log_map",
     "make_transform", "mean_resultant_length", "normalize", "normals_from_depth",
-    "normals_from_points", "project_points", "rigid_fit", "sample_vmf", "skew", "unproject_depth",
-    "vmf_log_density",
+    "normals_from_points", "part_window", "project_points", "rigid_fit", "sample_vmf", "skew",
+    "unproject_depth", "vmf_log_density",
 ]

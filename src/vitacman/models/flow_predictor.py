@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vitacman.geometry.crop import part_window
+
 # (checkpoint, its mtime, model, num_points, seed) -> {(sample_id, part, points): flow}: the
 # predictions of `memoize=True` predictors, shared by every predictor of the same net in this
 # process (the trials of a study score the same views with the same net); `_LAST` keeps only
@@ -23,6 +25,8 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     The view's points are dealt at random (seeded) into chunks of `num_points` (the training
     density; the last chunk is topped up by repetition), predicted as one batch, and put back:
     every point gets the flow the network predicts for it in a cloud like the ones it saw.
+    A net trained on a window around the part (its `crop_margin`, recorded in the checkpoint)
+    sees only the points of that window around part k; the others get zero flow.
     `memoize`: keep each (view `sample_id`, part, number of points) prediction in memory for
     later predictors of the same checkpoint and settings (a study's trials); the prediction is
     deterministic. Without it, predictors of one net still share their latest prediction
@@ -52,8 +56,10 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
 
     def _predict(view: Mapping, k: int) -> np.ndarray:
         n = len(view["points"])
-        order = np.random.default_rng(seed).permutation(n)
-        chunks = -(-n // num_points)
+        seen = (np.arange(n) if net.crop_margin is None else np.flatnonzero(
+            part_window(view["points"], view["movable"] == k, net.crop_margin)))
+        order = seen[np.random.default_rng(seed).permutation(len(seen))]
+        chunks = -(-len(seen) // num_points)
         order = np.resize(order, chunks * num_points).reshape(chunks, num_points)
         with torch.no_grad():
             flow = net(torch.from_numpy(view["points"][order].astype(np.float32)),

@@ -39,12 +39,18 @@ DEFAULT_METRICS = {"angle_samples": 16, "estimator": {}}
 
 
 def build_net(model: Mapping) -> torch.nn.Module:
-    """The network of a model config (`name`, `kind`, `net`)."""
+    """The network of a model config (`name`, `kind`, `net`). `net.crop_margin` (null: the
+    whole scene) is not a layer but what the net sees: kept as the attribute `crop_margin`, read
+    by the datamodule's config and by `network_flow`, so a checkpoint carries it."""
     kind = model.get("kind", "vitacman")
     if kind not in KINDS:
         raise ValueError(f"model {model.get('name')!r}: unknown kind {kind!r}; "
                          f"known {sorted(KINDS)}")
-    return KINDS[kind](dict(model.get("net") or {}))
+    net_cfg = dict(model.get("net") or {})
+    crop_margin = net_cfg.pop("crop_margin", None)
+    net = KINDS[kind](net_cfg)
+    net.crop_margin = None if crop_margin is None else float(crop_margin)
+    return net
 
 
 class FlowModule(pl.LightningModule):
