@@ -129,3 +129,23 @@ def test_eval_compare_writes_its_outputs(tmp_path):
                            f"eval.candidate={cand}"])
     with pytest.raises(FileNotFoundError, match="eval.baseline=.*not a run folder"):
         run_eval(bad, tmp_path / "out2")
+
+
+def test_points_fingerprints_decide_the_pairing_where_both_runs_have_them(tmp_path):
+    """Equal n_points on other points (a view subsampled otherwise) is not a pair when the
+    runs record points_crc; runs without the column are matched on n_points."""
+    columns = [*COLUMNS[:3], "points_crc", *COLUMNS[3:]]
+    rows = {"base": [("door_0000/v000/part1", "door", 500, "aaaa0000", "main", "5.0", "6.0"),
+                     ("door_0001/v000/part1", "door", 500, "bbbb0000", "main", "7.0", "8.0")],
+            "cand": [("door_0000/v000/part1", "door", 500, "aaaa0000", "main", "4.0", "6.0"),
+                     ("door_0001/v000/part1", "door", 500, "cccc0000", "main", "9.0", "8.0")]}
+    for run, table in rows.items():
+        folder = tmp_path / run / "seed0" / "direction"
+        folder.mkdir(parents=True)
+        with open(folder / "per_sample.csv", "w", newline="") as f:
+            csv.writer(f).writerows([columns, *table])
+    result, pairs = compare_runs(tmp_path / "base", tmp_path / "cand", [0], "direction",
+                                 ["vitacman"])
+    assert result["seeds"][0]["n"] == 1 and result["seeds"][0]["left_out"] == {
+        "other points (another view or object)": 1}
+    np.testing.assert_allclose(pairs["vitacman"][0], [5.0])

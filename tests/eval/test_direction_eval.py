@@ -200,6 +200,11 @@ def test_views_cut_to_max_points_and_main_only_runs(test_split):
     np.testing.assert_array_equal(cut["flows"], view["flows"][:, keep])
     np.testing.assert_array_equal(ev.subsample_view(view, 500, seed=3)["points"], cut["points"])
     assert ev.subsample_view(view, 10**6, seed=3) is view
+    # the scored subsample is seeded by the view's id, not its place in the split: a view is
+    # scored on the same points in any dataset that holds it (eval=compare pairs on that)
+    first, k, _ = next(ev.part_items(test_split, Protocol(), 500, seed=3))
+    own = ev.subsample_view(view, 500, ev.view_seed(3, view["sample_id"]))
+    np.testing.assert_array_equal(first["points"], own["points"])
     oracle = Method("oracle", OracleEstimator(max_samples=200), ground_truth_flow, "ground_truth")
     strict = Protocol(min_handle_pixels=1, max_view_angle_deg=30.0)  # some views excluded
     full, _ = ev.run_methods(test_split, [oracle], strict, progress=False, max_points=1500)

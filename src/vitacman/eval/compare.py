@@ -5,8 +5,10 @@
 `<root>/seed<N>`). `stage: direction` reads the held-out table's per_sample.csv; a
 `select_<method>` stage reads its study's chosen trial (the lowest objective, the one the
 direction stage takes). Samples are paired by sample_id over the main table and kept only where
-both runs scored the same points (equal n_points); every sample left out is counted with its
-reason. A failed estimate counts `failure_deg`, as in the studies' objective. The seeds are
+both runs scored the same points: equal `points_crc` (the fingerprint of the scored points);
+runs written before that column (2026-12-18) are matched on `n_points` alone, which misses two
+different subsamples of one view with as many part points. Every sample left out is counted
+with its reason. A failed estimate counts `failure_deg`, as in the studies' objective. The seeds are
 pooled (they draw different objects, so their samples are independent).
 """
 
@@ -55,6 +57,14 @@ def error_deg(value: str, failure_deg: float) -> float:
     return failure_deg if value.startswith("failed") else float(value)
 
 
+def same_points(a: dict, b: dict) -> bool:
+    """Whether two runs' rows of one sample were scored on the same points: their `points_crc`,
+    or (a run without that column) their `n_points`."""
+    if a.get("points_crc") and b.get("points_crc"):
+        return a["points_crc"] == b["points_crc"]
+    return a["n_points"] == b["n_points"]
+
+
 def pair_samples(baseline: dict[str, dict], candidate: dict[str, dict],
                  categories: Sequence[str] | None) -> tuple[list[str], Counter]:
     """The sample ids both runs scored on the same points (sorted), and a count of the others
@@ -69,7 +79,7 @@ def pair_samples(baseline: dict[str, dict], candidate: dict[str, dict],
             left_out["only in the baseline"] += 1
         elif key not in baseline:
             left_out["only in the candidate"] += 1
-        elif baseline[key]["n_points"] != candidate[key]["n_points"]:
+        elif not same_points(baseline[key], candidate[key]):
             left_out["other points (another view or object)"] += 1
         else:
             keep.append(key)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import io
 import time
+import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import asdict
 from pathlib import Path
@@ -56,7 +57,19 @@ FRONT_SETS = (MAIN, "no_visible_handle", "grazing_or_back_view")
 POINT_FIELDS = ("points", "normals", "movable", "holdable")
 
 
-def subsample_view(view: Mapping, max_points: int, seed: int) -> Mapping:
+def view_seed(seed: int, sample_id: str) -> list[int]:
+    """The generator seed of one view's scored subsample: the eval seed and a stable hash of
+    the view's id, so a view is scored on the same points in any dataset that holds it."""
+    return [int(seed), zlib.crc32(str(sample_id).encode())]
+
+
+def points_crc(points: np.ndarray) -> str:
+    """A fingerprint of the points a sample was scored on ((P, 3), as float32): eval=compare
+    pairs two runs' samples only where it is equal."""
+    return f"{zlib.crc32(np.ascontiguousarray(points, np.float32).tobytes()):08x}"
+
+
+def subsample_view(view: Mapping, max_points: int, seed: int | list[int]) -> Mapping:
     """The view with at most `max_points` of its points (a seeded random subset, in order);
     images and joints unchanged. Every method then scores the same points."""
     n = len(view["points"])
@@ -74,11 +87,11 @@ def part_items(dataset: ViewDataset, protocol: Protocol, max_points: int | None 
                seed: int = 0) -> Iterator[tuple[Mapping, int, dict[int, int]]]:
     """(view, k, the view's paired handle pixels {part: pixels}) for every movable part k with
     at least one point in the view's cloud; `max_points`: each view cut to that many points
-    first (`subsample_view`, seeded by `seed` and the view's index)."""
+    first (`subsample_view`, seeded by `seed` and the view's id: `view_seed`)."""
     for i in range(len(dataset)):
         view = dataset[i]
         if max_points is not None:
-            view = subsample_view(view, max_points, seed * 1_000_003 + i)
+            view = subsample_view(view, max_points, view_seed(seed, view["sample_id"]))
         handles = paired_handle_pixels(view["movable_image"], view["holdable_image"],
                                        protocol.min_handle_pixels, protocol.pairing_min_ratio)
         for k in range(1, len(view["joint_type"]) + 1):
@@ -127,6 +140,7 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
         record = {"sample_id": f"{view['sample_id']}/part{k}", "category": view["category"],
                   "joint_type": JOINT_NAMES[int(view["joint_type"][k - 1])],
                   "semantic": semantic, "n_points": n_points,
+                  "points_crc": points_crc(view["points"][movable]),
                   "handle_pixels": handles.get(k, 0), "view_angle_deg": angle,
                   "set": protocol.reason(semantic, n_points, k in handles, angle) or MAIN,
                   "errors": {}, "failures": {}, "flow": {}}
@@ -329,7 +343,7 @@ def markdown_table(results: dict, names: list[str], skipped: dict[str, str]) -> 
     return "\n".join(lines) + "\n"
 
 
-SAMPLE_COLUMNS = ("sample_id", "category", "joint_type", "semantic", "n_points",
+SAMPLE_COLUMNS = ("sample_id", "category", "joint_type", "semantic", "n_points", "points_crc",
                   "handle_pixels", "view_angle_deg", "set")
 
 
