@@ -100,7 +100,9 @@ def test_each_hand_built_sample_goes_into_its_table(rng, tmp_path):
     paths = ev.write_outputs(tmp_path, records, results, ["normal_only", "oracle"], {})
     rows = paths["per_sample"].read_text().splitlines()
     assert rows[0].startswith(",".join(ev.SAMPLE_COLUMNS)) and len(rows) == 9
-    assert rows[2].split(",")[3:8:4] == ["rack", "rack_or_tray"]
+    second = dict(zip(rows[0].split(","), rows[2].split(","), strict=True))
+    assert (second["semantic"], second["set"]) == ("rack", "rack_or_tray")
+    assert len(second["points_crc"]) == 8
     table = paths["table"].read_text()
     assert "Main table (the paper's protocol): 1 of 8" in table and "racks and trays | 1" in table
     assert paths["view_angle"].stat().st_size > 5000
