@@ -104,11 +104,11 @@ def run_training(cfg: DictConfig) -> TrainResult:
             raise ValueError(f"datamodule.crops.margin {cfg.datamodule.crops.get('margin')} "
                              f"must equal model.net.part_crops.margin {recorded}: the handle "
                              "detector's checkpoint records the margin its crops were cut with")
-    if not detector and (cfg.datamodule.get("crop_margin")
-                         != (cfg.model.net.get("crop_margin") if cfg.model.get("net") else None)):
+    net_margin = (cfg.model.get("net") or {}).get("crop_margin")
+    if not detector and cfg.datamodule.get("crop_margin") != net_margin:
         raise ValueError(f"datamodule.crop_margin {cfg.datamodule.get('crop_margin')} must "
-                         f"equal model.net.crop_margin {cfg.model.net.get('crop_margin')}: the "
-                         "checkpoint records the window its net saw (set model.net.crop_margin)")
+                         f"equal model.net.crop_margin {net_margin}: the checkpoint records "
+                         "the window its net saw (set model.net.crop_margin)")
     log_lightning_once()
     pl.seed_everything(int(cfg.seed), workers=True)
     datamodule = instantiate(cfg.datamodule)
