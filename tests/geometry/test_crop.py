@@ -29,5 +29,6 @@ def test_the_window_is_the_parts_box_grown_by_diagonals():
 def test_no_part_gives_the_whole_cloud_and_bad_margins_are_refused():
     points, part = cloud()
     assert part_window(points, np.zeros(len(points), bool), 0.25).all()
+    assert part_window(points, part, None).all()
     with pytest.raises(ValueError, match=">= 0"):
         part_window(points, part, -0.1)

@@ -106,8 +106,7 @@ class FlowPartDataset(Dataset):
         v, k = (int(x) for x in self.index[i])
         view = self.view(v)
         rng = np.random.default_rng([self.seed, i, self.epoch])
-        seen = (np.arange(len(view["points"])) if self.crop_margin is None else np.flatnonzero(
-            part_window(view["points"], view["movable"] == k, self.crop_margin)))
+        seen = np.flatnonzero(part_window(view["points"], view["movable"] == k, self.crop_margin))
         n = len(seen)
         take = seen[rng.permutation(n)[: self.num_points] if n >= self.num_points
                     else rng.integers(0, n, self.num_points)]

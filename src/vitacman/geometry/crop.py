@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 
-def part_window(points: np.ndarray, part: np.ndarray, margin: float) -> np.ndarray:
+def part_window(points: np.ndarray, part: np.ndarray, margin: float | None) -> np.ndarray:
     """(N,) bool: the points (N, 3) inside the axis-aligned box of the part's points (`part`,
     (N,) bool), in the points' frame, grown on every side by `margin` times the box's diagonal.
-    Every point of the part is inside; a part with no point gives the whole cloud."""
+    Every point of the part is inside; `margin` None (no window) or a part with no point gives
+    the whole cloud."""
     part = np.asarray(part, bool)
-    if not part.any():
+    if margin is None or not part.any():
         return np.ones(len(points), bool)
     if margin < 0:
         raise ValueError(f"crop margin must be >= 0, got {margin}")

@@ -56,8 +56,7 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
 
     def _predict(view: Mapping, k: int) -> np.ndarray:
         n = len(view["points"])
-        seen = (np.arange(n) if net.crop_margin is None else np.flatnonzero(
-            part_window(view["points"], view["movable"] == k, net.crop_margin)))
+        seen = np.flatnonzero(part_window(view["points"], view["movable"] == k, net.crop_margin))
         order = seen[np.random.default_rng(seed).permutation(len(seen))]
         chunks = -(-len(seen) // num_points)
         order = np.resize(order, chunks * num_points).reshape(chunks, num_points)
