@@ -12,7 +12,7 @@ defaults:
   - logger: wandb
   - model: flownet
   - datamodule: default
-  - callbacks: default     # callbacks=early_stopping | lr_monitor | all (conf/callbacks/)
+  - callbacks: default     # callbacks=early_stopping | lr_monitor | ema | all (conf/callbacks/)
   - _self_
   - experiment: null
   - debug: null            # debug=fdr|overfit|limit|profiler|default (conf/debug/)

@@ -314,3 +314,36 @@ def test_the_callbacks_group_adds_lightning_callbacks(synthetic_dataset, tmp_pat
     (metrics,) = tmp_path.rglob("metrics.csv")
     epochs = {int(row["epoch"]) for row in csv.DictReader(metrics.open()) if row["epoch"]}
     assert epochs == {0}
+
+
+@pytest.mark.slow
+def test_ema_callback_validates_and_saves_the_averaged_weights(synthetic_dataset, tmp_path):
+    """callbacks=ema: best.ckpt's state_dict is the averaged net (not the raw one it keeps as
+    current_model_state), its recorded val loss is the averaged net's, and model.pt is it."""
+    import lightning.pytorch as pl
+    from hydra.utils import instantiate
+
+    cfg = compose("train", [*train_overrides(synthetic_dataset, tmp_path, epochs=2),
+                            "callbacks=ema", "callbacks.ema.decay=0.9"])
+    result = run_training(cfg)
+    ckpt = torch.load(result.best, map_location="cpu", weights_only=True)
+    averaged, raw = ckpt["state_dict"], ckpt["current_model_state"]
+    assert set(averaged) == set(raw)
+    assert any(not torch.equal(averaged[k], raw[k]) for k in averaged if k.startswith("net."))
+    (score,) = [v["best_model_score"] for k, v in ckpt["callbacks"].items()
+                if k.startswith("ModelCheckpoint")]
+
+    def val_loss(state: dict) -> float:
+        module = FlowModule(**ckpt["hyper_parameters"])
+        module.load_state_dict(state)
+        dm = instantiate(cfg.datamodule)
+        (out,) = pl.Trainer(logger=False, enable_progress_bar=False,
+                            enable_model_summary=False).validate(module, datamodule=dm,
+                                                                 verbose=False)
+        return out["val/loss"]
+
+    assert val_loss(averaged) == pytest.approx(float(score), rel=1e-5)
+    assert val_loss(raw) != pytest.approx(float(score), rel=1e-5)
+    exported = load_flow_model(result.weights).state_dict()
+    for k, v in exported.items():
+        torch.testing.assert_close(v, averaged[f"net.{k}"], rtol=0, atol=0)
