@@ -17,7 +17,7 @@ def run(*args, **kw):
 def test_unknown_evaluation_is_a_clear_error(tmp_path):
     done = run(BIN / "vitacman-eval", "eval.name=bogus", f"paths.output_dir={tmp_path}")
     assert done.returncode == 1 and "unknown eval=bogus" in done.stderr
-    assert "detection, direction, rollout" in done.stderr
+    assert "compare, detection, direction, keep, rollout" in done.stderr
     assert "Traceback" not in done.stderr + done.stdout
 
 

@@ -122,7 +122,8 @@ def train(cfg: DictConfig) -> None:
 EVALUATORS = {"direction": "vitacman.eval.direction",
               "detection": "vitacman.eval.detection",
               "rollout": "vitacman.eval.rollout",
-              "compare": "vitacman.eval.compare"}
+              "compare": "vitacman.eval.compare",
+              "keep": "vitacman.eval.keep"}
 
 
 @hydra.main(config_name="eval", **_MAIN)

@@ -4,7 +4,8 @@
 `seed<N>/<stage>/` folders, as `vitacman-demo` writes them (its `demo.root` is
 `<root>/seed<N>`). `stage: direction` reads the held-out table's per_sample.csv; a
 `select_<method>` stage reads its study's chosen trial (the lowest objective, the one the
-direction stage takes). Samples are paired by sample_id over the main table and kept only where
+direction stage takes). A run kept by `eval=keep` (per_sample.csv.gz, main-table rows) reads
+the same. Samples are paired by sample_id over the main table and kept only where
 both runs scored the same points: equal `points_crc` (the fingerprint of the scored points);
 runs written before that column (2026-12-18) are matched on `n_points` alone, which misses two
 different subsamples of one view with as many part points. Every sample left out is counted
@@ -15,6 +16,7 @@ pooled (they draw different objects, so their samples are independent).
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 from collections import Counter
 from collections.abc import Sequence
@@ -26,27 +28,42 @@ from omegaconf import DictConfig, OmegaConf
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.eval.stats import paired_test
 
+PER_SAMPLE_NAMES = ("per_sample.csv", "per_sample.csv.gz")
 
-def stage_folder(root: Path, seed: int, stage: str) -> tuple[Path, dict]:
-    """The folder whose per_sample.csv a stage scored, and the settings it scored with: the
-    stage itself, or for a study (study.json) its chosen trial and that trial's parameters."""
+
+def per_sample_file(folder: Path) -> Path | None:
+    """A folder's per_sample.csv, or the per_sample.csv.gz `eval=keep` writes; None if neither."""
+    for name in PER_SAMPLE_NAMES:
+        if (Path(folder) / name).is_file():
+            return Path(folder) / name
+    return None
+
+
+def stage_per_sample(root: Path, seed: int, stage: str) -> tuple[Path, dict]:
+    """The per_sample file a stage scored, and the settings it scored with: the stage's own,
+    or for a study (study.json) its chosen trial's and that trial's parameters."""
     folder = Path(root) / f"seed{seed}" / stage
+    params = {}
     study = folder / "study.json"
     if study.is_file():
         trials = json.loads(study.read_text())["trials"]
         if not trials:
             raise ValueError(f"{study}: the study has no finished trial")
         best = min(trials, key=lambda t: t["objective_deg"])
-        return folder / str(best["trial"]), dict(best["params"])
-    if not (folder / "per_sample.csv").is_file():
+        folder, params = folder / str(best["trial"]), dict(best["params"])
+    found = per_sample_file(folder)
+    if found is None:
         raise FileNotFoundError(f"{folder}: neither per_sample.csv nor study.json (not run, or "
                                 f"not finished)")
-    return folder, {}
+    return found, params
 
 
 def main_rows(per_sample_csv: Path) -> dict[str, dict]:
-    """sample_id -> row of the main-table samples of a per_sample.csv (eval=direction's)."""
-    with open(per_sample_csv, newline="") as f:
+    """sample_id -> row of the main-table samples of a per_sample.csv (eval=direction's), or
+    of its gzip-compressed form (a name ending in .gz)."""
+    path = Path(per_sample_csv)
+    with (gzip.open(path, "rt", newline="") if path.suffix == ".gz"
+          else open(path, newline="")) as f:
         return {r["sample_id"]: r for r in csv.DictReader(f) if r["set"] == "main"}
 
 
@@ -102,9 +119,9 @@ def compare_runs(baseline: Path, candidate: Path, seeds: Sequence[int], stage: s
               "failure_deg": failure_deg, "seeds": [], "pooled": {}}
     pooled = {m: ([], [], []) for m in methods}  # baseline errors, candidate errors, categories
     for seed in seeds:
-        (b_dir, b_params), (c_dir, c_params) = (stage_folder(r, seed, stage)
-                                                for r in (baseline, candidate))
-        b_rows, c_rows = (main_rows(d / "per_sample.csv") for d in (b_dir, c_dir))
+        (b_file, b_params), (c_file, c_params) = (stage_per_sample(r, seed, stage)
+                                                  for r in (baseline, candidate))
+        b_rows, c_rows = main_rows(b_file), main_rows(c_file)
         keys, left_out = pair_samples(b_rows, c_rows, categories)
         if not keys:
             raise ValueError(f"seed {seed}: the two runs share no main-table sample")
