@@ -319,7 +319,8 @@ def test_the_callbacks_group_adds_lightning_callbacks(synthetic_dataset, tmp_pat
 @pytest.mark.slow
 def test_ema_callback_validates_and_saves_the_averaged_weights(synthetic_dataset, tmp_path):
     """callbacks=ema: best.ckpt's state_dict is the averaged net (not the raw one it keeps as
-    current_model_state), its recorded val loss is the averaged net's, and model.pt is it."""
+    current_model_state), its recorded val loss is the averaged net's, model.pt is it, and a
+    resumed run continues the average."""
     import lightning.pytorch as pl
     from hydra.utils import instantiate
 
@@ -347,3 +348,12 @@ def test_ema_callback_validates_and_saves_the_averaged_weights(synthetic_dataset
     exported = load_flow_model(result.weights).state_dict()
     for k, v in exported.items():
         torch.testing.assert_close(v, averaged[f"net.{k}"], rtol=0, atol=0)
+    # a resumed run goes on from both: the raw weights and the average (one update a step)
+    last = torch.load(result.last, map_location="cpu", weights_only=True)
+    assert int(last["averaging_state"]["n_averaged"]) == last["global_step"]
+    resumed = run_training(compose("train", [
+        *train_overrides(synthetic_dataset, tmp_path / "resumed", epochs=3), "callbacks=ema",
+        "callbacks.ema.decay=0.9", f"ckpt_path={result.last}"]))
+    after = torch.load(resumed.last, map_location="cpu", weights_only=True)
+    assert after["epoch"] == last["epoch"] + 1
+    assert int(after["averaging_state"]["n_averaged"]) == after["global_step"]
