@@ -1,9 +1,10 @@
 # An exponential moving average of the weights (Lightning's EMAWeightAveraging): every
 # validation, best.ckpt, last.ckpt and model.pt hold the averaged weights (the raw ones stay in
-# the checkpoint as current_model_state, so a resumed run goes on from both); the optimiser
-# steps the raw weights. `decay` per optimiser step: 0.998 averages over about 500 steps.
+# the checkpoint as current_model_state, so a resumed run, given callbacks=ema again, goes on
+# from both); the optimiser steps the raw weights. `decay` per optimiser step: 0.998 averages over about 500 steps.
 #   vitacman-train ... callbacks=ema callbacks.ema.decay=0.999
 ema:
   _target_: lightning.pytorch.callbacks.EMAWeightAveraging
   decay: 0.998
   use_buffers: true      # the batch-norm statistics averaged too
+  device: null           # null: the model's at setup, before a GPU move (give cuda on a GPU)

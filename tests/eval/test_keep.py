@@ -39,10 +39,13 @@ def test_a_kept_run_compares_as_the_run(tmp_path):
     stages = ["direction", "select_vitacman"]
     files = keep_run(base, tmp_path / "kept_base", [0, 1], stages)
     keep_run(cand, tmp_path / "kept_cand", [0, 1], stages)
-    assert sorted(f.relative_to(tmp_path / "kept_base").as_posix() for f in files) == [
+    assert [f.relative_to(tmp_path / "kept_base").as_posix() for f in files] == [
         "seed0/direction/per_sample.csv.gz", "seed0/select_vitacman/1/per_sample.csv.gz",
         "seed0/select_vitacman/study.json", "seed1/direction/per_sample.csv.gz",
-        "seed1/select_vitacman/1/per_sample.csv.gz", "seed1/select_vitacman/study.json"]
+        "seed1/select_vitacman/1/per_sample.csv.gz", "seed1/select_vitacman/study.json",
+        "kept.json"]  # a study's study.json after its trial's file, kept.json last
+    assert json.loads(files[-1].read_text())["files"] == [
+        f.relative_to(tmp_path / "kept_base").as_posix() for f in files[:-1]]
     assert gzip.decompress(files[0].read_bytes()) == (base / "seed0" / "direction"
                                                       / "per_sample.csv").read_bytes()
     for stage in stages:
@@ -54,23 +57,28 @@ def test_a_kept_run_compares_as_the_run(tmp_path):
     again = keep_run(base, tmp_path / "again", [0, 1], stages)
     assert [f.read_bytes() for f in again] == [f.read_bytes() for f in files]
     kept_twice = keep_run(tmp_path / "kept_base", tmp_path / "twice", [0, 1], stages)
-    assert [f.read_bytes() for f in kept_twice] == [f.read_bytes() for f in files]
+    assert [f.read_bytes() for f in kept_twice[:-1]] == [f.read_bytes() for f in files[:-1]]
+    assert keep_run(base, tmp_path / "kept_base", [0, 1], stages) == files  # kept again
 
 
-def test_eval_keep_refuses_bad_input_and_lists_its_files(tmp_path):
-    base, _, _ = direction_runs(tmp_path)
+def test_eval_keep_refuses_bad_input(tmp_path):
+    base, cand, _ = direction_runs(tmp_path)
     cfg = compose("eval", ["eval=keep", f"eval.run={base}", f"eval.dest={tmp_path / 'kept'}",
                            "eval.seeds=[0,1]", "eval.stages=[direction]"])
-    text = run_eval(cfg, tmp_path / "out")
-    assert text.startswith("eval=keep: 2 files")
-    listed = json.loads((tmp_path / "out" / "keep.json").read_text())["files"]
-    assert [p.endswith("direction/per_sample.csv.gz") for p in listed] == [True, True]
+    assert run_eval(cfg, tmp_path / "out").startswith("eval=keep: 3 files")
     with pytest.raises(FileNotFoundError, match="neither per_sample.csv nor study.json"):
         keep_run(base, tmp_path / "k2", [0], ["select_vitacman"])
     with pytest.raises(ValueError, match="is the run itself"):
         keep_run(base, base, [0], ["direction"])
+    with pytest.raises(ValueError, match="holds files but no kept.json"):
+        keep_run(base, cand, [0], ["direction"])  # another run's folder is never written into
     with pytest.raises(ValueError, match="eval.dest is not set"):
         run_eval(compose("eval", ["eval=keep", f"eval.run={base}"]), tmp_path / "out")
     with pytest.raises(FileNotFoundError, match="not a run folder"):
         run_eval(compose("eval", ["eval=keep", f"eval.run={tmp_path / 'nothing'}",
                                   f"eval.dest={tmp_path / 'k3'}"]), tmp_path / "out")
+    both = tmp_path / "kept" / "seed0" / "direction"
+    (both / "per_sample.csv").write_bytes(gzip.decompress(
+        (both / "per_sample.csv.gz").read_bytes()))
+    with pytest.raises(ValueError, match="both per_sample.csv and per_sample.csv.gz"):
+        compare_runs(tmp_path / "kept", cand, [0], "direction", ["vitacman"])

@@ -338,7 +338,7 @@ def test_ema_callback_validates_and_saves_the_averaged_weights(synthetic_dataset
         module = FlowModule(**ckpt["hyper_parameters"])
         module.load_state_dict(state)
         dm = instantiate(cfg.datamodule)
-        (out,) = pl.Trainer(logger=False, enable_progress_bar=False,
+        (out,) = pl.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False,
                             enable_model_summary=False).validate(module, datamodule=dm,
                                                                  verbose=False)
         return out["val/loss"]
@@ -357,3 +357,7 @@ def test_ema_callback_validates_and_saves_the_averaged_weights(synthetic_dataset
     after = torch.load(resumed.last, map_location="cpu", weights_only=True)
     assert after["epoch"] == last["epoch"] + 1
     assert int(after["averaging_state"]["n_averaged"]) == after["global_step"]
+    with pytest.raises(ValueError, match="resume it with callbacks=ema"):
+        run_training(compose("train", [
+            *train_overrides(synthetic_dataset, tmp_path / "plain", epochs=3),
+            f"ckpt_path={result.last}"]))

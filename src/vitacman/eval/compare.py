@@ -4,8 +4,8 @@
 `seed<N>/<stage>/` folders, as `vitacman-demo` writes them (its `demo.root` is
 `<root>/seed<N>`). `stage: direction` reads the held-out table's per_sample.csv; a
 `select_<method>` stage reads its study's chosen trial (the lowest objective, the one the
-direction stage takes). A run kept by `eval=keep` (per_sample.csv.gz, main-table rows) reads
-the same. Samples are paired by sample_id over the main table and kept only where
+direction stage takes). A run kept by `eval=keep` (its per_sample.csv files gzip-compressed)
+is read the same way. Samples are paired by sample_id over the main table and kept only where
 both runs scored the same points: equal `points_crc` (the fingerprint of the scored points);
 runs written before that column (2026-12-18) are matched on `n_points` alone, which misses two
 different subsamples of one view with as many part points. Every sample left out is counted
@@ -32,11 +32,12 @@ PER_SAMPLE_NAMES = ("per_sample.csv", "per_sample.csv.gz")
 
 
 def per_sample_file(folder: Path) -> Path | None:
-    """A folder's per_sample.csv, or the per_sample.csv.gz `eval=keep` writes; None if neither."""
-    for name in PER_SAMPLE_NAMES:
-        if (Path(folder) / name).is_file():
-            return Path(folder) / name
-    return None
+    """A folder's per_sample.csv, or the per_sample.csv.gz `eval=keep` writes; None if neither
+    (ValueError if both: which one was scored last is not known)."""
+    found = [Path(folder) / n for n in PER_SAMPLE_NAMES if (Path(folder) / n).is_file()]
+    if len(found) > 1:
+        raise ValueError(f"{folder}: both per_sample.csv and per_sample.csv.gz; keep one")
+    return found[0] if found else None
 
 
 def stage_per_sample(root: Path, seed: int, stage: str) -> tuple[Path, dict]:

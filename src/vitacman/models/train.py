@@ -16,7 +16,12 @@ import lightning.pytorch as pl
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from vitacman.models.checkpoints import check_state, checkpoint_model_name, read_net_state
+from vitacman.models.checkpoints import (
+    check_state,
+    checkpoint_model_name,
+    load_checkpoint_file,
+    read_net_state,
+)
 from vitacman.models.lightning import FlowModule, export_weights
 
 
@@ -92,6 +97,13 @@ def run_training(cfg: DictConfig) -> TrainResult:
         if found != cfg.model.name:
             raise ValueError(f"{key} {path} is a checkpoint of model {found!r}, "
                              f"this run trains {cfg.model.name!r}")
+    if ckpt_path is not None and "current_model_state" in load_checkpoint_file(ckpt_path):
+        averaging = [c for c in (cfg.get("callbacks") or {}).values()
+                     if c is not None and "WeightAveraging" in str(c.get("_target_", ""))]
+        if not averaging:
+            raise ValueError(f"ckpt_path {ckpt_path} was written with averaged weights "
+                             "(callbacks=ema): resume it with callbacks=ema, or its raw "
+                             "weights are lost")
     detector = cfg.model.get("kind") == "detector"
     if detector != cfg.datamodule.get("_target_", "").endswith("DetectionDataModule"):
         raise ValueError(f"model={cfg.model.name} trains on "
