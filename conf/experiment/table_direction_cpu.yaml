@@ -4,9 +4,8 @@
 #   vitacman-demo -m experiment=table_direction_cpu seed=0,1,2   # seeds, then aggregate.md
 # Stages: 80 procedural objects (10 per category, paper split; the storage furniture with flap
 # doors, hinged at their bottom or top edge: a lever kept on val), 20 views each, the three nets
-# trained 20 epochs each with averaged weights (another lever kept on val; a fixed amount of
-# work, so a loaded machine trains slower, not less: ~14-16 min a net on 2 cores; a seed 66
-# min alone, 94-115 min three side by side), the
+# trained 20 epochs each (a fixed amount of work, so a loaded machine trains slower, not less:
+# ~14-16 min a net on 2 cores; a seed 66 min alone, 94-104 min three side by side), the
 # estimators' neighbourhood chosen on the training categories' validation views, then the
 # held-out categories scored once under the main protocol.
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
@@ -21,8 +20,7 @@ demo:
   dataset:
     overrides: [dataset=small, dataset.views_per_object=20]
   train:
-    # averaged weights (callbacks=ema, decay 0.998 a step): a lever kept on val (2026-12-18)
-    overrides: [trainer.max_time=null, trainer.max_epochs=20, callbacks=ema]
+    overrides: [trainer.max_time=null, trainer.max_epochs=20]
   # every view scored on 4096 of its points (seeded; the same for every method): the test
   # split's 800 views at 16384 points would take hours of network passes and local fits
   select:
