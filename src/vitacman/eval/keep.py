@@ -15,13 +15,12 @@ files but no kept.json (another run, say) is refused.
 from __future__ import annotations
 
 import gzip
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
 from omegaconf import DictConfig
 
-from vitacman.data._atomic import write_bytes_atomic
+from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.eval.compare import stage_per_sample
 
 KEPT = "kept.json"  # written last: the tree is finished
@@ -52,7 +51,7 @@ def keep_run(run: Path, dest: Path, seeds: Sequence[int], stages: Sequence[str])
                                                   study.read_bytes()))
     listing = {"run": str(run), "seeds": [int(s) for s in seeds], "stages": list(stages),
                "files": [f.relative_to(dest).as_posix() for f in written]}
-    written.append(write_bytes_atomic(dest / KEPT, json.dumps(listing, indent=1).encode()))
+    written.append(write_json_atomic(dest / KEPT, listing))
     return written
 
 
