@@ -6,6 +6,7 @@ checkpoint: null          # the trained net: outputs/train/.../checkpoints/best.
 model: flownet            # the checkpoint must hold this model
 num_points: 8192          # points per network pass (the training density)
 seed: ${seed}             # deals the view's points into passes
+passes: 1                 # deals averaged per point (test-time averaging; 1: one deal)
 memoize: false            # keep predictions in memory for later runs in this process (studies)
 estimator:
   _target_: vitacman.direction.VitacmanEstimator

@@ -135,3 +135,42 @@ def test_a_net_trained_on_part_windows_sees_only_the_window(tmp_path):
     window = part_window(points, movable == 1, 0.0)
     assert 0 < window.sum() < len(points)
     assert np.all(flow[~window] == 0) and np.all(np.abs(flow[window]).sum(1) > 0)
+
+
+def test_several_passes_average_each_points_prediction_over_the_deals(tmp_path):
+    """passes=3 deals the points three times (the first deal is the one-pass deal) and averages
+    each point's three predictions; a point's prediction changes with its deal's other points."""
+    import numpy as np
+
+    from vitacman.models.flow_predictor import network_flow
+
+    config = {"name": "flownet", "kind": "vitacman", "net": TINY_NET}
+    torch.manual_seed(0)
+    net = build_net(config)
+    torch.nn.init.normal_(net.mlp_out[-1].weight)  # a nonzero prediction everywhere
+    ckpt = tmp_path / "model.pt"
+    torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, ckpt)
+    gen = np.random.default_rng(0)
+    view = {"points": gen.random((500, 3), dtype=np.float32),
+            "normals": gen.standard_normal((500, 3)).astype(np.float32),
+            "movable": (gen.random(500) < 0.4).astype(np.int64)}
+
+    def one_deal(rng_seed) -> np.ndarray:  # the points dealt into two chunks of 256, by hand
+        order = np.resize(np.random.default_rng(rng_seed).permutation(500), 512).reshape(2, 256)
+        with torch.no_grad():
+            flow = net.eval()(torch.from_numpy(view["points"][order]),
+                              torch.from_numpy(view["normals"][order]),
+                              torch.from_numpy(view["movable"][order] == 1))
+        out = np.zeros((500, 3), np.float32)
+        out[order.ravel()] = flow.reshape(-1, 3).numpy()
+        return out
+
+    deals = [one_deal(7), one_deal((7, 1)), one_deal((7, 2))]
+    single = network_flow(ckpt, "flownet", 256, seed=7)(view, 1)
+    averaged = network_flow(ckpt, "flownet", 256, seed=7, passes=3)(view, 1)
+    tol = dict(rtol=1e-5, atol=1e-6)  # float32 set-abstraction sums in another batch order
+    np.testing.assert_allclose(single, deals[0], **tol)
+    np.testing.assert_allclose(averaged, np.mean(deals, axis=0), **tol)
+    assert np.abs(deals[1] - deals[0]).max() > 1e-3  # the deals do differ
+    with pytest.raises(ValueError, match="passes must be at least 1"):
+        network_flow(ckpt, "flownet", 256, passes=0)

@@ -58,7 +58,8 @@ def build_method(name: str, cfg: Mapping) -> Method:
                 f"no checkpoint: train its network with vitacman-train and pass "
                 f"eval.methods.{name}.checkpoint=/path/to/last.ckpt")
         flow = network_flow(cfg["checkpoint"], cfg.get("model"), int(cfg.get("num_points", 8192)),
-                            int(cfg.get("seed", 0)), bool(cfg.get("memoize", False)))
+                            int(cfg.get("seed", 0)), bool(cfg.get("memoize", False)),
+                            int(cfg.get("passes", 1)))
     else:
         raise ValueError(f"method {name}: flow_source must be network, ground_truth or null, "
                          f"got {source!r}")

@@ -10,7 +10,7 @@ import numpy as np
 
 from vitacman.geometry.crop import part_window
 
-# (checkpoint, its mtime, model, num_points, seed) -> {(sample_id, part, points): flow}: the
+# (checkpoint, its mtime, model, num_points, seed, passes) -> {(sample_id, part, points): flow}: the
 # predictions of `memoize=True` predictors, shared by every predictor of the same net in this
 # process (the trials of a study score the same views with the same net); `_LAST` keeps only
 # the latest prediction of each net, for methods that share one net on the same part
@@ -19,12 +19,15 @@ _LAST: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
 
 
 def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int = 0,
-                 memoize: bool = False):
+                 memoize: bool = False, passes: int = 1):
     """The flow a trained checkpoint predicts for part k of a view, on every point.
 
     The view's points are dealt at random (seeded) into chunks of `num_points` (the training
     density; the last chunk is topped up by repetition), predicted as one batch, and put back:
     every point gets the flow the network predicts for it in a cloud like the ones it saw.
+    `passes` > 1 deals the points again that many times (the first deal is the one-pass deal)
+    and averages each point's predictions over the deals (test-time averaging over the random
+    contexts a point is seen in); the deals run as one batch.
     A net trained on a window around the part (its `crop_margin`, recorded in the checkpoint)
     sees only the points of that window around part k; the others get zero flow.
     `memoize`: keep each (view `sample_id`, part, number of points) prediction in memory for
@@ -40,8 +43,10 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     path = Path(checkpoint)
     if not path.exists():
         raise FileNotFoundError(f"checkpoint {path} does not exist")
+    if passes < 1:
+        raise ValueError(f"passes must be at least 1, got {passes}")
     net = load_flow_model(path, expect_name=model)
-    net_key = (str(path.resolve()), path.stat().st_mtime_ns, model, num_points, seed)
+    net_key = (str(path.resolve()), path.stat().st_mtime_ns, model, num_points, seed, passes)
     memo = _MEMO.setdefault(net_key, {}) if memoize else _LAST.setdefault(net_key, {})
 
     def predict(view: Mapping, k: int) -> np.ndarray:
@@ -57,15 +62,20 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     def _predict(view: Mapping, k: int) -> np.ndarray:
         n = len(view["points"])
         seen = np.flatnonzero(part_window(view["points"], view["movable"] == k, net.crop_margin))
-        order = seen[np.random.default_rng(seed).permutation(len(seen))]
         chunks = -(-len(seen) // num_points)
-        order = np.resize(order, chunks * num_points).reshape(chunks, num_points)
+        rngs = [np.random.default_rng(seed if p == 0 else (seed, p)) for p in range(passes)]
+        # (passes, chunks, num_points) indices into the view's points, one deal a pass
+        deals = np.stack([np.resize(seen[rng.permutation(len(seen))], chunks * num_points)
+                          for rng in rngs]).reshape(passes, chunks, num_points)
+        order = deals.reshape(-1, num_points)
         with torch.no_grad():
             flow = net(torch.from_numpy(view["points"][order].astype(np.float32)),
                        torch.from_numpy(view["normals"][order].astype(np.float32)),
                        torch.from_numpy(view["movable"][order] == k))
-        out = np.zeros((n, 3), np.float32)
-        out[order.ravel()] = flow.reshape(-1, 3).numpy()
-        return out
+        flow = flow.reshape(passes, chunks * num_points, 3).numpy()
+        out = np.zeros((passes, n, 3), np.float32)
+        for p in range(passes):  # a point repeated to top up a deal keeps its last prediction
+            out[p, deals[p].ravel()] = flow[p]
+        return out.mean(axis=0) if passes > 1 else out[0]
 
     return predict

@@ -273,7 +273,7 @@ def make_direction_stage(cfg: Mapping, ground_truth=None, flow_delta: float = 0.
     from vitacman.models.flow_predictor import network_flow
 
     predict = network_flow(cfg["checkpoint"], cfg.get("model"), int(cfg.get("num_points", 8192)),
-                           int(cfg.get("seed", 0)))
+                           int(cfg.get("seed", 0)), passes=int(cfg.get("passes", 1)))
 
     def net_flow(cloud: PartCloud, pair: PartPair) -> np.ndarray:
         view = {"points": cloud.points.astype(np.float32),
