@@ -14,6 +14,7 @@ from tests.models.conftest import train_overrides
 
 from vitacman.config import compose
 from vitacman.data.datamodule import FlowDataModule, FlowPartDataset
+from vitacman.models.averaging import recompute_batchnorm
 from vitacman.models.lightning import FlowModule, load_flow_model
 from vitacman.models.losses import vitacman_flow_loss
 from vitacman.models.train import run_training
@@ -319,8 +320,8 @@ def test_the_callbacks_group_adds_lightning_callbacks(synthetic_dataset, tmp_pat
 @pytest.mark.slow
 def test_ema_callback_validates_and_saves_the_averaged_weights(synthetic_dataset, tmp_path):
     """callbacks=ema: best.ckpt's state_dict is the averaged net (not the raw one it keeps as
-    current_model_state), its recorded val loss is the averaged net's, model.pt is it, and a
-    resumed run continues the average."""
+    current_model_state) with batch-norm statistics measured on it, its recorded val loss is
+    the averaged net's, model.pt is it, and a resumed run continues the average."""
     import lightning.pytorch as pl
     from hydra.utils import instantiate
 
@@ -345,6 +346,18 @@ def test_ema_callback_validates_and_saves_the_averaged_weights(synthetic_dataset
 
     assert val_loss(averaged) == pytest.approx(float(score), rel=1e-5)
     assert val_loss(raw) != pytest.approx(float(score), rel=1e-5)
+    # its batch-norm statistics were measured on the averaged weights, on the epoch's clouds
+    module = FlowModule(**ckpt["hyper_parameters"])
+    module.load_state_dict(averaged)
+    dm = instantiate(cfg.datamodule)
+    dm.setup()
+    dm.train_set.set_epoch(ckpt["epoch"])
+    assert recompute_batchnorm(module, dm.train_dataloader(), cfg.callbacks.ema.refresh_batches)
+    stats = [k for k in averaged if k.endswith(("running_mean", "running_var"))]
+    assert stats
+    for k in stats:
+        torch.testing.assert_close(module.state_dict()[k], averaged[k])
+    assert any(not torch.equal(averaged[k], raw[k]) for k in stats)
     exported = load_flow_model(result.weights).state_dict()
     for k, v in exported.items():
         torch.testing.assert_close(v, averaged[f"net.{k}"], rtol=0, atol=0)

@@ -82,6 +82,14 @@ def start_from_weights(module: pl.LightningModule, path: str | Path) -> None:
     module.net.load_state_dict(state)
 
 
+def averages_weights(target: str | None) -> bool:
+    """Whether a callback's `_target_` is a Lightning weight-averaging callback (EMA, SWA)."""
+    from hydra.utils import get_class
+    from lightning.pytorch.callbacks import WeightAveraging
+
+    return bool(target) and issubclass(get_class(target), WeightAveraging)
+
+
 def run_training(cfg: DictConfig) -> TrainResult:
     """Train `cfg.model` on `cfg.datamodule`; FileNotFoundError / ValueError on bad input."""
     ckpt_path, init_from = cfg.get("ckpt_path"), cfg.get("init_from")
@@ -99,7 +107,7 @@ def run_training(cfg: DictConfig) -> TrainResult:
                              f"this run trains {cfg.model.name!r}")
     if ckpt_path is not None and "current_model_state" in load_checkpoint_file(ckpt_path):
         averaging = [c for c in (cfg.get("callbacks") or {}).values()
-                     if c is not None and "WeightAveraging" in str(c.get("_target_", ""))]
+                     if c is not None and averages_weights(c.get("_target_"))]
         if not averaging:
             raise ValueError(f"ckpt_path {ckpt_path} was written with averaged weights "
                              "(callbacks=ema): resume it with callbacks=ema, or its raw "
