@@ -21,6 +21,9 @@ demo:
     overrides: [dataset=small, dataset.views_per_object=20]
   train:
     overrides: [trainer.max_time=null, trainer.max_epochs=20]
+    # each net's flow averaged over 8 deals of the view's points (eval.methods.<m>.passes),
+    # for every learned method: chosen on val by each of the three (a lever kept on val)
+    passes: 8
   # every view scored on 4096 of its points (seeded; the same for every method): the test
   # split's 800 views at 16384 points would take hours of network passes and local fits
   select:

@@ -122,3 +122,26 @@ def test_model_overrides_reach_only_their_model_training(tmp_path):
     assert lever["train_flownet"] == (*plain["train_flownet"], noise)
     for name in ("train_flownet_no_normal", "train_flowbot3d"):
         assert lever[name] == plain[name]
+
+
+def test_the_recipe_averages_every_nets_flow_over_eight_deals(tmp_path):
+    """experiment=table_direction_cpu: every eval stage gives each learned method passes=8
+    (the demo's default is one deal)."""
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+    from vitacman.demo.pipeline import demo_stages
+
+    def evals(*overrides):
+        cfg = compose("demo", [*overrides, f"demo.root={tmp_path}"])
+        stages = demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)
+        return {s.name: s.overrides for s in stages if s.entry_point == "eval"}
+
+    recipe = evals("experiment=table_direction_cpu")
+    assert {"select_vitacman", "select_no_normal", "direction", "rollout"} <= set(recipe)
+    for name, overrides in recipe.items():
+        passes = {o for o in overrides if ".passes=" in o}
+        searched = {"select_vitacman": ["vitacman"], "select_no_normal": ["no_normal"]}
+        methods = searched.get(name, ["vitacman", "no_normal", "flowbot3d"])
+        assert passes == {f"eval.methods.{m}.passes=8" for m in methods}, name
+    assert "eval.methods.vitacman.passes=1" in evals()["direction"]

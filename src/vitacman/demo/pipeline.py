@@ -69,7 +69,8 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
         checkpoints[METHOD_OF_MODEL[model]] = root / name / "checkpoints" / "best.ckpt"
     trained = tuple(f"train_{m}" for m in demo["train"]["models"])
     overrides_of = {method: [f"eval.methods.{method}.checkpoint={ckpt}",
-                             f"eval.methods.{method}.num_points={demo['train']['num_points']}"]
+                             f"eval.methods.{method}.num_points={demo['train']['num_points']}",
+                             f"eval.methods.{method}.passes={demo['train'].get('passes', 1)}"]
                     for method, ckpt in checkpoints.items()}
     method_overrides = [o for overrides in overrides_of.values() for o in overrides]
     studies = []
