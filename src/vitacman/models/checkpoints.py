@@ -28,7 +28,11 @@ def load_checkpoint_file(path: str | Path) -> dict:
 
 def checkpoint_model_name(path: str | Path) -> str | None:
     """The model name recorded in a Lightning checkpoint or an exported weights file."""
-    ckpt = load_checkpoint_file(path)
+    return recorded_model_name(load_checkpoint_file(path))
+
+
+def recorded_model_name(ckpt: dict) -> str | None:
+    """The model name a loaded checkpoint (`load_checkpoint_file`) records."""
     if "hyper_parameters" in ckpt:
         return ckpt["hyper_parameters"]["model"].get("name")
     return ckpt.get("name")

@@ -18,9 +18,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from vitacman.models.checkpoints import (
     check_state,
-    checkpoint_model_name,
     load_checkpoint_file,
     read_net_state,
+    recorded_model_name,
 )
 from vitacman.models.lightning import FlowModule, export_weights
 
@@ -90,6 +90,16 @@ def averages_weights(target: str | None) -> bool:
     return bool(target) and issubclass(get_class(target), WeightAveraging)
 
 
+def _require_averaging(cfg: DictConfig, ckpt_path: str) -> None:
+    """A checkpoint written with averaged weights resumes only with a weight-averaging
+    callback: its raw weights would be lost otherwise."""
+    if not any(c is not None and averages_weights(c.get("_target_"))
+               for c in (cfg.get("callbacks") or {}).values()):
+        raise ValueError(f"ckpt_path {ckpt_path} was written with averaged weights "
+                         "(callbacks=ema): resume it with callbacks=ema, or its raw "
+                         "weights are lost")
+
+
 def run_training(cfg: DictConfig) -> TrainResult:
     """Train `cfg.model` on `cfg.datamodule`; FileNotFoundError / ValueError on bad input."""
     ckpt_path, init_from = cfg.get("ckpt_path"), cfg.get("init_from")
@@ -101,17 +111,15 @@ def run_training(cfg: DictConfig) -> TrainResult:
             continue
         if not Path(path).is_file():
             raise FileNotFoundError(f"{key} {path} does not exist")
-        found = checkpoint_model_name(path)
+        ckpt = load_checkpoint_file(path)
+        found = recorded_model_name(ckpt)
         if found != cfg.model.name:
             raise ValueError(f"{key} {path} is a checkpoint of model {found!r}, "
                              f"this run trains {cfg.model.name!r}")
-    if ckpt_path is not None and "current_model_state" in load_checkpoint_file(ckpt_path):
-        averaging = [c for c in (cfg.get("callbacks") or {}).values()
-                     if c is not None and averages_weights(c.get("_target_"))]
-        if not averaging:
-            raise ValueError(f"ckpt_path {ckpt_path} was written with averaged weights "
-                             "(callbacks=ema): resume it with callbacks=ema, or its raw "
-                             "weights are lost")
+        if key == "ckpt_path" and "current_model_state" in ckpt:
+            _require_averaging(cfg, path)
+        del ckpt
+
     detector = cfg.model.get("kind") == "detector"
     if detector != cfg.datamodule.get("_target_", "").endswith("DetectionDataModule"):
         raise ValueError(f"model={cfg.model.name} trains on "
