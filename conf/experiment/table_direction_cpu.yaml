@@ -7,7 +7,9 @@
 # trained 20 epochs each (a fixed amount of work, so a loaded machine trains slower, not less:
 # ~14-16 min a net on 2 cores; a seed 66 min alone, 94-104 min three side by side), the
 # estimators' neighbourhood chosen on the training categories' validation views, then the
-# held-out categories scored once under the main protocol.
+# held-out categories scored once under the main protocol, each net's flow averaged over 8
+# deals of the points (8x the evaluation stages' network time; a seed alone not yet timed
+# with it, 66 min with one pass).
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
 # docs/results/direction_cpu.md.
 task_name: table_direction_cpu
