@@ -22,7 +22,8 @@ demo:
   dataset:
     overrides: [dataset=small, dataset.views_per_object=20]
   train:
-    overrides: [trainer.max_time=null, trainer.max_epochs=20]
+    # averaged weights with batch-norm statistics measured on them (a lever kept on val)
+    overrides: [trainer.max_time=null, trainer.max_epochs=20, callbacks=ema]
     # each net's flow averaged over 8 deals of the view's points (eval.methods.<m>.passes),
     # for every learned method: chosen on val by each of the three (a lever kept on val)
     passes: 8
