@@ -15,6 +15,18 @@ def door_assets(root, extra=()):
                  ("index.json",))
 
 
+def chain_overrides(root, entry_point, *overrides):
+    """{stage name: overrides} of vitacman-demo's chain for one entry point, seed 0."""
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+    from vitacman.demo.pipeline import demo_stages
+
+    cfg = compose("demo", [*overrides, f"demo.root={root}"])
+    stages = demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)
+    return {s.name: s.overrides for s in stages if s.entry_point == entry_point}
+
+
 def test_stage_runs_once_then_is_reused_until_its_key_changes(tmp_path):
     logs = []
     stage = door_assets(tmp_path)
@@ -105,16 +117,8 @@ def test_rollouts_cpu_shards_its_rollouts_and_adds_the_gravity_off_and_partnet_s
 def test_model_overrides_reach_only_their_model_training(tmp_path):
     """demo.train.model_overrides: a lever on one net leaves the other trainings' stages (and
     so their cached folders) as they were."""
-    from omegaconf import OmegaConf
-
-    from vitacman.config import compose
-    from vitacman.demo.pipeline import demo_stages
-
     def trainings(*overrides):
-        cfg = compose("demo", ["experiment=table_direction_cpu", f"demo.root={tmp_path}",
-                               *overrides])
-        stages = demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)
-        return {s.name: s.overrides for s in stages if s.entry_point == "train"}
+        return chain_overrides(tmp_path, "train", "experiment=table_direction_cpu", *overrides)
 
     plain = trainings()
     noise = "datamodule.augment.normal_sigma=0.1"
@@ -127,15 +131,8 @@ def test_model_overrides_reach_only_their_model_training(tmp_path):
 def test_the_recipe_averages_every_nets_flow_over_eight_deals(tmp_path):
     """experiment=table_direction_cpu: every eval stage gives each learned method passes=8
     (the demo's default is one deal)."""
-    from omegaconf import OmegaConf
-
-    from vitacman.config import compose
-    from vitacman.demo.pipeline import demo_stages
-
     def evals(*overrides):
-        cfg = compose("demo", [*overrides, f"demo.root={tmp_path}"])
-        stages = demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)
-        return {s.name: s.overrides for s in stages if s.entry_point == "eval"}
+        return chain_overrides(tmp_path, "eval", *overrides)
 
     recipe = evals("experiment=table_direction_cpu")
     assert {"select_vitacman", "select_no_normal", "direction", "rollout"} <= set(recipe)

@@ -76,6 +76,6 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
         out = np.zeros((passes, n, 3), np.float32)
         for p in range(passes):  # a point repeated to top up a deal keeps its last prediction
             out[p, deals[p].ravel()] = flow[p]
-        return out.mean(axis=0) if passes > 1 else out[0]
+        return out.mean(axis=0)
 
     return predict

@@ -119,7 +119,6 @@ def run_training(cfg: DictConfig) -> TrainResult:
         if key == "ckpt_path" and "current_model_state" in ckpt:
             _require_averaging(cfg, path)
         del ckpt
-
     detector = cfg.model.get("kind") == "detector"
     if detector != cfg.datamodule.get("_target_", "").endswith("DetectionDataModule"):
         raise ValueError(f"model={cfg.model.name} trains on "
