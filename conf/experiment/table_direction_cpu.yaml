@@ -5,11 +5,10 @@
 # Stages: 80 procedural objects (10 per category, paper split; the storage furniture with flap
 # doors, hinged at their bottom or top edge: a lever kept on val), 20 views each, the three nets
 # trained 20 epochs each (a fixed amount of work, so a loaded machine trains slower, not less:
-# ~14-16 min a net on 2 cores; a seed 66 min alone, 94-104 min three side by side), the
-# estimators' neighbourhood chosen on the training categories' validation views, then the
-# held-out categories scored once under the main protocol, each net's flow averaged over 8
-# deals of the points (8x the evaluation stages' network time; a seed alone not yet timed
-# with it, 66 min with one pass).
+# ~12 min a net alone on 2 cores with averaged weights), the estimators' neighbourhood chosen
+# on the training categories' validation views, then the held-out categories scored once
+# under the main protocol, each net's flow averaged over 8 deals of the points (the held-out
+# stage 28 min). A seed alone: 74.5 min on this 2-core machine (3908a7c, 2026-12-18).
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
 # docs/results/direction_cpu.md.
 task_name: table_direction_cpu
