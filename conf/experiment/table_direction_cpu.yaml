@@ -4,11 +4,13 @@
 #   vitacman-demo -m experiment=table_direction_cpu seed=0,1,2   # seeds, then aggregate.md
 # Stages: 80 procedural objects (10 per category, paper split; the storage furniture with flap
 # doors, hinged at their bottom or top edge: a lever kept on val), 20 views each, the three nets
-# trained 20 epochs each (a fixed amount of work, so a loaded machine trains slower, not less:
-# ~12 min a net alone on 2 cores with averaged weights), the estimators' neighbourhood chosen
-# on the training categories' validation views, then the held-out categories scored once
-# under the main protocol, each net's flow averaged over 8 deals of the points (the held-out
-# stage 28 min). A seed alone: 74.5 min on this 2-core machine (3908a7c, 2026-12-18).
+# trained 40 epochs each (a fixed amount of work, so a loaded machine trains slower, not less:
+# ~12 min per 20 epochs a net alone on 2 cores with averaged weights; 40 epochs: a lever kept
+# on val), the estimators' neighbourhood chosen on the training categories' validation views,
+# then the held-out categories scored once under the main protocol, each net's flow averaged
+# over 8 deals of the points (the held-out stage 28 min). A seed alone: 74.5 min measured at
+# 20 epochs on this 2-core machine (3908a7c, 2026-12-18); at 40 epochs ~110 min estimated
+# (each training's measured 698 s twice), not yet timed alone.
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
 # docs/results/direction_cpu.md.
 task_name: table_direction_cpu
@@ -22,7 +24,7 @@ demo:
     overrides: [dataset=small, dataset.views_per_object=20]
   train:
     # averaged weights with batch-norm statistics measured on them (a lever kept on val)
-    overrides: [trainer.max_time=null, trainer.max_epochs=20, callbacks=ema]
+    overrides: [trainer.max_time=null, trainer.max_epochs=40, callbacks=ema]
     # each net's flow averaged over 8 deals of the view's points (eval.methods.<m>.passes),
     # for every learned method: chosen on val by each of the three (a lever kept on val)
     passes: 8
