@@ -9,8 +9,8 @@
 # on val), the estimators' neighbourhood chosen on the training categories' validation views,
 # then the held-out categories scored once under the main protocol, each net's flow averaged
 # over 8 deals of the points (the held-out stage 28 min). A seed alone: 74.5 min measured at
-# 20 epochs on this 2-core machine (3908a7c, 2026-12-18); at 40 epochs ~110 min estimated
-# (each training's measured 698 s twice), not yet timed alone.
+# 20 epochs on this 2-core machine (3908a7c, 2026-12-18); at 40 epochs ~103 min (that run's
+# stages with each training replaced by a 40-epoch training timed alone: 1,261 s).
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
 # docs/results/direction_cpu.md.
 task_name: table_direction_cpu
