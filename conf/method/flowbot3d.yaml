@@ -1,7 +1,7 @@
 # FlowBot3D's rule: the predicted flow at the point of largest flow, moved to the grasp point.
 name: flowbot3d
 flow_source: network
-checkpoint: null          # the trained net: outputs/train/.../checkpoints/best.ckpt
+checkpoint: null          # the trained net: outputs/train/.../best.ckpt (a list: an ensemble)
 model: flowbot3d          # the checkpoint must hold this model
 num_points: 8192          # points per network pass (the training density)
 seed: ${seed}             # deals the view's points into passes

@@ -3,5 +3,5 @@ defaults:
   - vitacman
 
 name: no_normal
-checkpoint: null          # vitacman-train model=flownet_no_normal
+checkpoint: null          # vitacman-train model=flownet_no_normal (a list: an ensemble)
 model: flownet_no_normal

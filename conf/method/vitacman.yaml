@@ -2,7 +2,7 @@
 # grasp point -> vMF fit -> Fréchet mean.
 name: vitacman
 flow_source: network      # network | ground_truth | null
-checkpoint: null          # the trained net: outputs/train/.../checkpoints/best.ckpt
+checkpoint: null          # the trained net: outputs/train/.../best.ckpt (a list: an ensemble)
 model: flownet            # the checkpoint must hold this model
 num_points: 8192          # points per network pass (the training density)
 seed: ${seed}             # deals the view's points into passes

@@ -142,3 +142,27 @@ def test_the_recipe_averages_every_nets_flow_over_eight_deals(tmp_path):
         methods = searched.get(name, ["vitacman", "no_normal", "flowbot3d"])
         assert passes == {f"eval.methods.{m}.passes=8" for m in methods}, name
     assert "eval.methods.vitacman.passes=1" in evals()["direction"]
+
+
+def test_nets_above_one_train_an_ensemble_per_model_and_every_method_gets_its_list(tmp_path):
+    """demo.train.nets=2: a second training stage per model with its own seed (the first one
+    unchanged, so its cached folder is reused), and every eval stage hands each learned method
+    both nets' checkpoints as one list."""
+    one = chain_overrides(tmp_path, "train", "experiment=table_direction_cpu")
+    two = chain_overrides(tmp_path, "train", "experiment=table_direction_cpu",
+                          "demo.train.nets=2")
+    models = ("flownet", "flownet_no_normal", "flowbot3d")
+    assert set(two) == {f"train_{m}{s}" for m in models for s in ("", "_1")}
+    for model in models:
+        assert two[f"train_{model}"] == one[f"train_{model}"]
+        assert two[f"train_{model}_1"] == ("seed=1000", *one[f"train_{model}"][1:])
+    evals = chain_overrides(tmp_path, "eval", "experiment=table_direction_cpu",
+                            "demo.train.nets=2")
+    ckpt = "{}/checkpoints/best.ckpt".format
+    assert (f"eval.methods.vitacman.checkpoint=[{ckpt(tmp_path / 'train_flownet')},"
+            f"{ckpt(tmp_path / 'train_flownet_1')}]") in evals["direction"]
+    assert {o for o in evals["select_no_normal"] if ".checkpoint=" in o} == {
+        f"eval.methods.no_normal.checkpoint=[{ckpt(tmp_path / 'train_flownet_no_normal')},"
+        f"{ckpt(tmp_path / 'train_flownet_no_normal_1')}]"}
+    with pytest.raises(ValueError, match="nets must be at least 1"):
+        chain_overrides(tmp_path, "train", "demo.train.nets=0")

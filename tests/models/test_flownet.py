@@ -174,3 +174,35 @@ def test_several_passes_average_each_points_prediction_over_the_deals(tmp_path):
     assert np.abs(deals[1] - deals[0]).max() > 1e-3  # the deals do differ
     with pytest.raises(ValueError, match="passes must be at least 1"):
         network_flow(ckpt, "flownet", 256, passes=0)
+
+
+def test_a_list_of_checkpoints_is_an_ensemble_each_points_flow_the_nets_mean(tmp_path):
+    """checkpoint=[a, b]: each point's flow is the mean of the two nets' flows on the same
+    deals; a one-element list is that net alone; an empty list is an error."""
+    import numpy as np
+    from omegaconf import OmegaConf
+
+    from vitacman.models.flow_predictor import network_flow
+
+    config = {"name": "flownet", "kind": "vitacman", "net": TINY_NET}
+    ckpts = []
+    for seed in (0, 1):
+        torch.manual_seed(seed)
+        net = build_net(config)
+        torch.nn.init.normal_(net.mlp_out[-1].weight)  # a nonzero prediction everywhere
+        ckpts.append(tmp_path / f"net{seed}.pt")
+        torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, ckpts[-1])
+    gen = np.random.default_rng(0)
+    view = {"points": gen.random((400, 3), dtype=np.float32),
+            "normals": gen.standard_normal((400, 3)).astype(np.float32),
+            "movable": (gen.random(400) < 0.4).astype(np.int64)}
+    a, b = (network_flow(c, "flownet", 128, seed=3, passes=2)(view, 1) for c in ckpts)
+    assert np.abs(a - b).max() > 1e-3  # the nets do differ
+    # as Hydra passes it: a ListConfig of path strings
+    listed = OmegaConf.create([str(c) for c in ckpts])
+    both = network_flow(listed, "flownet", 128, seed=3, passes=2)(view, 1)
+    np.testing.assert_allclose(both, (a + b) / 2, rtol=1e-6, atol=1e-7)
+    np.testing.assert_array_equal(network_flow([ckpts[0]], "flownet", 128, seed=3,
+                                               passes=2)(view, 1), a)
+    with pytest.raises(ValueError, match="empty list"):
+        network_flow([], "flownet", 128)

@@ -3,7 +3,9 @@
 Stages (folders under `demo.root`, each a cached `Stage`):
   assets                 procedural objects of the eight categories (paper split by category)
   dataset                rendered views (training categories train/val, held-out test)
-  train_<model>          the flow net, the no-normal ablation and FlowBot3D (CSV-logged)
+  train_<model>          the flow net, the no-normal ablation and FlowBot3D (CSV-logged);
+                         with `demo.train.nets` > 1 also train_<model>_<i>, more nets of each
+                         (their own training seeds), whose flows each method averages
   select_<method>        the method's estimator settings chosen on the val split (an Optuna
                          study, conf/hparams_search/); applied to the stages below
   direction              the direction table on the held-out categories: five methods,
@@ -31,6 +33,8 @@ from vitacman.demo.stages import Stage, StageRecord, run_stage
 # trained model -> the direction method that uses it (conf/method/<method>.yaml)
 METHOD_OF_MODEL = {"flownet": "vitacman", "flownet_no_normal": "no_normal",
                    "flowbot3d": "flowbot3d"}
+# demo.train.nets > 1: net i of a model trains with seed `seed + ENSEMBLE_SEED_STEP * i`
+ENSEMBLE_SEED_STEP = 1000
 
 
 def _listed(values) -> list[str]:
@@ -52,22 +56,31 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
                *_listed(demo["dataset"]["overrides"])),
               ("manifest.json",), after=("assets",), title="Rendered dataset"),
     ]
+    nets = int(demo["train"].get("nets", 1))
+    if nets < 1:
+        raise ValueError(f"demo.train.nets must be at least 1, got {nets}")
     checkpoints = {}
     for model in demo["train"]["models"]:
         if model not in METHOD_OF_MODEL:
             raise ValueError(f"demo.train.models: unknown model {model!r}; "
                              f"known {sorted(METHOD_OF_MODEL)}")
-        name = f"train_{model}"
-        stages.append(Stage(
-            name, "train",
-            (f"seed={seed}", f"experiment={demo['train']['experiment']}", f"model={model}",
-             f"datamodule.dataset={dataset}",
-             f"datamodule.num_points={demo['train']['num_points']}", "logger=csv",
-             *_listed(demo["train"]["overrides"]),
-             *_listed((demo["train"].get("model_overrides") or {}).get(model, []))),
-            ("checkpoints/best.ckpt",), after=("dataset",), title=f"Training: {model}"))
-        checkpoints[METHOD_OF_MODEL[model]] = root / name / "checkpoints" / "best.ckpt"
-    trained = tuple(f"train_{m}" for m in demo["train"]["models"])
+        paths = []
+        for net in range(nets):  # net i > 0: its own training seed, its own stage
+            name = f"train_{model}" + (f"_{net}" if net else "")
+            stages.append(Stage(
+                name, "train",
+                (f"seed={seed + ENSEMBLE_SEED_STEP * net}",
+                 f"experiment={demo['train']['experiment']}", f"model={model}",
+                 f"datamodule.dataset={dataset}",
+                 f"datamodule.num_points={demo['train']['num_points']}", "logger=csv",
+                 *_listed(demo["train"]["overrides"]),
+                 *_listed((demo["train"].get("model_overrides") or {}).get(model, []))),
+                ("checkpoints/best.ckpt",), after=("dataset",),
+                title=f"Training: {model}" + (f", net {net + 1} of {nets}" if nets > 1 else "")))
+            paths.append(root / name / "checkpoints" / "best.ckpt")
+        checkpoints[METHOD_OF_MODEL[model]] = (str(paths[0]) if nets == 1
+                                               else "[" + ",".join(map(str, paths)) + "]")
+    trained = tuple(s.name for s in stages if s.entry_point == "train")
     overrides_of = {method: [f"eval.methods.{method}.checkpoint={ckpt}",
                              f"eval.methods.{method}.num_points={demo['train']['num_points']}",
                              f"eval.methods.{method}.passes={demo['train'].get('passes', 1)}"]

@@ -3,7 +3,7 @@ rollouts and `vitacman-infer` feed their estimators."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -18,9 +18,12 @@ _MEMO: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
 _LAST: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
 
 
-def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int = 0,
-                 memoize: bool = False, passes: int = 1):
+def network_flow(checkpoint: str | Path | Sequence[str | Path], model: str | None,
+                 num_points: int, seed: int = 0, memoize: bool = False, passes: int = 1):
     """The flow a trained checkpoint predicts for part k of a view, on every point.
+
+    `checkpoint` a list of checkpoints (nets of one model trained with different seeds): an
+    ensemble, each point's flow the mean of the nets' flows, every net fed the same deals.
 
     The view's points are dealt at random (seeded) into chunks of `num_points` (the training
     density; the last chunk is topped up by repetition), predicted as one batch, and put back:
@@ -36,6 +39,14 @@ def network_flow(checkpoint: str, model: str | None, num_points: int, seed: int 
     (two methods on the same net and part run it once). Views without a `sample_id` are
     never cached.
     """
+    if not isinstance(checkpoint, str | Path):
+        nets = [network_flow(c, model, num_points, seed, memoize, passes) for c in checkpoint]
+        if not nets:
+            raise ValueError("network_flow: an empty list of checkpoints")
+        if len(nets) == 1:
+            return nets[0]
+        return lambda view, k: np.mean([net(view, k) for net in nets], axis=0)
+
     import torch
 
     from vitacman.models.lightning import load_flow_model
