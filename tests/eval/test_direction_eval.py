@@ -189,6 +189,40 @@ def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):
         build_methods(cfg)
 
 
+def test_a_checkpoint_list_on_the_command_line_is_an_ensemble_method(tmp_path):
+    """eval.methods.vitacman.checkpoint=[a,b] (what demo.train.nets > 1 passes) builds one
+    method whose flow is the mean of the two nets' flows."""
+    import torch
+
+    from vitacman.config import compose
+    from vitacman.models.flow_predictor import network_flow
+    from vitacman.models.lightning import build_net
+
+    tiny = {"in_features": ["mask", "normals"], "head": [16], "dropout": 0.0,
+            "sa": [{"npoint_ratio": 4, "radii": [0.1, 0.2], "nsamples": [8, 8],
+                    "mlps": [[8], [8]]}] * 4, "fp": [[16], [16], [16], [16]]}
+    config = {"name": "flownet", "kind": "vitacman", "net": tiny}
+    ckpts = [tmp_path / "a.pt", tmp_path / "b.pt"]
+    for seed, ckpt in enumerate(ckpts):
+        torch.manual_seed(seed)
+        net = build_net(config)
+        torch.nn.init.normal_(net.mlp_out[-1].weight)  # a nonzero prediction everywhere
+        torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, ckpt)
+    cfg = OmegaConf.to_container(
+        compose("eval", [f"eval.methods.vitacman.checkpoint=[{ckpts[0]},{ckpts[1]}]",
+                         "eval.methods.vitacman.num_points=256"]).eval.methods, resolve=True)
+    methods, _ = build_methods(cfg)
+    vitacman = next(m for m in methods if m.name == "vitacman")
+    gen = np.random.default_rng(0)
+    view = {"points": gen.random((300, 3), dtype=np.float32),
+            "normals": gen.standard_normal((300, 3)).astype(np.float32),
+            "movable": (gen.random(300) < 0.5).astype(np.int64)}
+    a, b = (network_flow(c, "flownet", 256, seed=cfg["vitacman"]["seed"])(view, 1)
+            for c in ckpts)
+    assert np.abs(a - b).max() > 1e-3
+    np.testing.assert_allclose(vitacman.flow(view, 1), (a + b) / 2, rtol=1e-6, atol=1e-7)
+
+
 
 def test_views_cut_to_max_points_and_main_only_runs(test_split):
     """`eval.max_points` cuts every view to a seeded subset, the same for every method and
