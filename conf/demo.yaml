@@ -31,7 +31,8 @@ demo:
     experiment: flownet_smoke
     num_points: 1024           # the training density; the direction methods use it too
     passes: 1                  # deals of a view's points each net's flow is averaged over
-    nets: 1                    # nets of each model (> 1: an ensemble; net i has seed + 1000 i)
+    nets: 1                    # nets of each model, or {model: n} (> 1: an ensemble whose
+                               # flows are averaged; net i trains with seed + 1000 i)
     overrides: []              # experiment=flownet_smoke stops at trainer.max_time (3 min)
     model_overrides: {}        # more overrides for one model's run: {flownet: [...]}
   select:                      # vitacman-eval -m hparams_search=<search>: one Optuna study per

@@ -166,3 +166,8 @@ def test_nets_above_one_train_an_ensemble_per_model_and_every_method_gets_its_li
         f"{ckpt(tmp_path / 'train_flownet_no_normal_1')}]"}
     with pytest.raises(ValueError, match="nets must be at least 1"):
         chain_overrides(tmp_path, "train", "demo.train.nets=0")
+    # a count per model: the others keep one net and their single checkpoint
+    mixed = chain_overrides(tmp_path, "eval", "experiment=table_direction_cpu",
+                            "demo.train.nets={flownet:2}")["direction"]
+    assert f"eval.methods.flowbot3d.checkpoint={ckpt(tmp_path / 'train_flowbot3d')}" in mixed
+    assert any(o.startswith("eval.methods.vitacman.checkpoint=[") for o in mixed)

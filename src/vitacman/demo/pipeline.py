@@ -56,14 +56,15 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
                *_listed(demo["dataset"]["overrides"])),
               ("manifest.json",), after=("assets",), title="Rendered dataset"),
     ]
-    nets = int(demo["train"].get("nets", 1))
-    if nets < 1:
-        raise ValueError(f"demo.train.nets must be at least 1, got {nets}")
     checkpoints = {}
     for model in demo["train"]["models"]:
         if model not in METHOD_OF_MODEL:
             raise ValueError(f"demo.train.models: unknown model {model!r}; "
                              f"known {sorted(METHOD_OF_MODEL)}")
+        nets = demo["train"].get("nets", 1)  # one count for every model, or {model: count}
+        nets = int(nets.get(model, 1) if isinstance(nets, Mapping) else nets)
+        if nets < 1:
+            raise ValueError(f"demo.train.nets must be at least 1, got {nets} for {model}")
         paths = []
         for net in range(nets):  # net i > 0: its own training seed, its own stage
             name = f"train_{model}" + (f"_{net}" if net else "")
