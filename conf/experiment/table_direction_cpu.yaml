@@ -5,12 +5,11 @@
 # Stages: 80 procedural objects (10 per category, paper split; the storage furniture with flap
 # doors, hinged at their bottom or top edge: a lever kept on val), 20 views each, the three nets
 # trained 40 epochs each (a fixed amount of work, so a loaded machine trains slower, not less:
-# ~12 min per 20 epochs a net alone on 2 cores with averaged weights; 40 epochs: a lever kept
-# on val), the estimators' neighbourhood chosen on the training categories' validation views,
+# 17-21 min a net alone on 2 cores with averaged weights; 40 epochs: a lever kept on val),
+# the estimators' neighbourhood chosen on the training categories' validation views,
 # then the held-out categories scored once under the main protocol, each net's flow averaged
-# over 8 deals of the points (the held-out stage 28 min). A seed alone: 74.5 min measured at
-# 20 epochs on this 2-core machine (3908a7c, 2026-12-18); at 40 epochs ~103 min (that run's
-# stages with each training replaced by a 40-epoch training timed alone: 1,261 s).
+# over 8 deals of the points (the held-out stage 33 min). A seed alone on this 2-core machine,
+# timed whole: 102.1 min (e1cf40f, 2026-12-20, a fresh checkout, every stage from scratch).
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
 # docs/results/direction_cpu.md.
 task_name: table_direction_cpu
