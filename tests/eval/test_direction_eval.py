@@ -192,22 +192,14 @@ def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):
 def test_a_checkpoint_list_on_the_command_line_is_an_ensemble_method(tmp_path):
     """eval.methods.vitacman.checkpoint=[a,b] (what demo.train.nets > 1 passes) builds one
     method whose flow is the mean of the two nets' flows."""
-    import torch
+    from tests.models.conftest import save_flownet
 
     from vitacman.config import compose
     from vitacman.models.flow_predictor import network_flow
-    from vitacman.models.lightning import build_net
 
-    tiny = {"in_features": ["mask", "normals"], "head": [16], "dropout": 0.0,
-            "sa": [{"npoint_ratio": 4, "radii": [0.1, 0.2], "nsamples": [8, 8],
-                    "mlps": [[8], [8]]}] * 4, "fp": [[16], [16], [16], [16]]}
-    config = {"name": "flownet", "kind": "vitacman", "net": tiny}
     ckpts = [tmp_path / "a.pt", tmp_path / "b.pt"]
     for seed, ckpt in enumerate(ckpts):
-        torch.manual_seed(seed)
-        net = build_net(config)
-        torch.nn.init.normal_(net.mlp_out[-1].weight)  # a nonzero prediction everywhere
-        torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, ckpt)
+        save_flownet(ckpt, seed=seed)
     cfg = OmegaConf.to_container(
         compose("eval", [f"eval.methods.vitacman.checkpoint=[{ckpts[0]},{ckpts[1]}]",
                          "eval.methods.vitacman.num_points=256"]).eval.methods, resolve=True)

@@ -25,6 +25,23 @@ TINY_NET = {
 }
 
 
+def save_flownet(path: Path, net_cfg: dict = TINY_NET, seed: int = 0):
+    """A flownet of `net_cfg`, initialised from `seed` (the global RNG left as it was) with its
+    output layer drawn from N(0, 1) so that it predicts a nonzero flow everywhere, saved where
+    `network_flow` loads it; returns the net."""
+    import torch
+
+    from vitacman.models.lightning import build_net
+
+    config = {"name": "flownet", "kind": "vitacman", "net": net_cfg}
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        net = build_net(config)
+        torch.nn.init.normal_(net.mlp_out[-1].weight)
+    torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, path)
+    return net
+
+
 def rect(rng, n, x, y, z):
     return np.stack([rng.uniform(*x, n), rng.uniform(*y, n), np.full(n, z)], 1)
 

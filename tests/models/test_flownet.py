@@ -2,7 +2,7 @@
 
 import pytest
 import torch
-from tests.models.conftest import TINY_NET
+from tests.models.conftest import TINY_NET, save_flownet
 
 from vitacman.models.flowbot3d import FlowBot3DNet
 from vitacman.models.flownet import FlowNet, build_flownet
@@ -120,12 +120,8 @@ def test_a_net_trained_on_part_windows_sees_only_the_window(tmp_path):
     from vitacman.geometry import part_window
     from vitacman.models.flow_predictor import network_flow
 
-    config = {"name": "flownet", "kind": "vitacman",
-              "net": {**TINY_NET, "mask_output": False, "crop_margin": 0.0}}
-    net = build_net(config)
-    torch.nn.init.normal_(net.mlp_out[-1].weight)  # a nonzero prediction everywhere
     ckpt = tmp_path / "model.pt"
-    torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, ckpt)
+    save_flownet(ckpt, {**TINY_NET, "mask_output": False, "crop_margin": 0.0})
     gen = np.random.default_rng(0)
     points = gen.random((600, 3), dtype=np.float32)
     movable = (np.all(np.abs(points - 0.5) < 0.2, axis=1)).astype(np.int64)
@@ -144,12 +140,8 @@ def test_several_passes_average_each_points_prediction_over_the_deals(tmp_path):
 
     from vitacman.models.flow_predictor import network_flow
 
-    config = {"name": "flownet", "kind": "vitacman", "net": TINY_NET}
-    torch.manual_seed(0)
-    net = build_net(config)
-    torch.nn.init.normal_(net.mlp_out[-1].weight)  # a nonzero prediction everywhere
     ckpt = tmp_path / "model.pt"
-    torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, ckpt)
+    net = save_flownet(ckpt)
     gen = np.random.default_rng(0)
     view = {"points": gen.random((500, 3), dtype=np.float32),
             "normals": gen.standard_normal((500, 3)).astype(np.float32),
@@ -184,14 +176,9 @@ def test_a_list_of_checkpoints_is_an_ensemble_each_points_flow_the_nets_mean(tmp
 
     from vitacman.models.flow_predictor import network_flow
 
-    config = {"name": "flownet", "kind": "vitacman", "net": TINY_NET}
-    ckpts = []
-    for seed in (0, 1):
-        torch.manual_seed(seed)
-        net = build_net(config)
-        torch.nn.init.normal_(net.mlp_out[-1].weight)  # a nonzero prediction everywhere
-        ckpts.append(tmp_path / f"net{seed}.pt")
-        torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, ckpts[-1])
+    ckpts = [tmp_path / "net0.pt", tmp_path / "net1.pt"]
+    for seed, ckpt in enumerate(ckpts):
+        save_flownet(ckpt, seed=seed)
     gen = np.random.default_rng(0)
     view = {"points": gen.random((400, 3), dtype=np.float32),
             "normals": gen.standard_normal((400, 3)).astype(np.float32),
