@@ -19,6 +19,8 @@ demo:
   root: ${paths.output_dir}/demo/seed${seed}
   force: false                 # true: run every stage again
   quiet: true                  # each stage's own output to <stage>/stage.log (false: console)
+  until: null                  # a stage's name (e.g. select_no_normal): the chain stops after
+                               # it and the report shows the stages that ran
   assets:                      # vitacman-assets: the eight categories, paper split
     per_category: 3
     # the storage furniture with flap doors (bottom- or top-hinged), as table_direction_cpu's

@@ -184,8 +184,9 @@ def demo(cfg: DictConfig) -> None:
         _fail("vitacman-demo", err)
     direction = result.root / "direction"
     job_dir = Path(HydraConfig.get().runtime.output_dir)
+    scored = any(r.name == "direction" for r in result.records)  # not cut by demo.until
     for name in ("results.json", "per_sample.csv"):  # for the seeds' aggregate (-m seed=...)
-        if (direction / name).is_file() and job_dir.resolve() != direction.resolve():
+        if scored and (direction / name).is_file() and job_dir.resolve() != direction.resolve():
             shutil.copyfile(direction / name, job_dir / name)
     reused = sum(r.reused for r in result.records)
     print(f"vitacman-demo: done in {result.seconds / 60:.1f} min ({reused} of "

@@ -91,3 +91,31 @@ def test_the_cli_reuses_every_stage_and_keeps_the_results_for_a_seed_aggregate(t
     assert f"({n} of {n} stages reused)" in done.stdout
     for name in ("results.json", "per_sample.csv"):
         assert (tmp_path / name).read_bytes() == (result.root / "direction" / name).read_bytes()
+
+
+def test_until_stops_the_chain_after_the_named_stage(tiny_demo, tmp_path):
+    """`vitacman-demo demo.until=select_no_normal` runs (here: reuses) the stages up to the val
+    studies and no further: no held-out table in its report, no results for a seed aggregate."""
+    import json
+    import subprocess
+    import sys
+
+    from tests.conftest import TINY_DEMO
+
+    cfg, result = tiny_demo
+    names = [r.name for r in result.records]
+    args = [f"demo.root={result.root}", *(f"{k}={json.dumps(v)}" for k, v in TINY_DEMO.items()),
+            "demo.until=select_no_normal"]
+    try:
+        done = subprocess.run([str(Path(sys.executable).parent / "vitacman-demo"), *args,
+                               f"hydra.run.dir={tmp_path}"], capture_output=True, text=True,
+                              timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        n = names.index("select_no_normal") + 1
+        assert f"({n} of {n} stages reused)" in done.stdout
+        report = result.report_md.read_text()
+        assert "## Settings chosen on the val split" in report
+        assert "## Direction estimation" not in report and "| direction |" not in report
+        assert not (tmp_path / "results.json").exists()
+    finally:  # the shared run's full report back for the other tests
+        run_demo(cfg, log=lambda line: None)

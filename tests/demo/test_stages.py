@@ -171,3 +171,45 @@ def test_nets_above_one_train_an_ensemble_per_model_and_every_method_gets_its_li
                             "demo.train.nets={flownet:2}")["direction"]
     assert f"eval.methods.flowbot3d.checkpoint={ckpt(tmp_path / 'train_flowbot3d')}" in mixed
     assert any(o.startswith("eval.methods.vitacman.checkpoint=[") for o in mixed)
+
+
+def test_until_names_a_stage_of_the_chain_or_nothing_runs(tmp_path):
+    from vitacman.config import compose
+    from vitacman.demo import run_demo
+
+    cfg = compose("demo", ["demo.until=select_ours", f"demo.root={tmp_path}"])
+    with pytest.raises(ValueError, match="no stage 'select_ours'.*'select_vitacman'"):
+        run_demo(cfg, log=lambda line: None)
+    assert not any(tmp_path.iterdir())  # the check comes before the first stage
+
+
+def test_a_killed_training_goes_on_from_its_last_checkpoint(tmp_path):
+    """What a kill after a training's first epoch leaves (its pending record, its last.ckpt,
+    no stage.json) makes the next run go on from that checkpoint: it trains the second epoch
+    only, and the report's metrics join both runs' logs."""
+    import csv
+
+    import torch
+    from tests.models.conftest import write_synthetic_dataset
+
+    from vitacman.demo.report import read_metrics
+
+    write_synthetic_dataset(tmp_path / "data", n_train=8, n_val=2)
+    common = ("experiment=flownet_smoke", "model=flownet",
+              f"datamodule.dataset={tmp_path / 'data'}", "logger=csv", "datamodule.num_points=512",
+              "datamodule.batch_size=4", "model.metrics.angle_samples=4", "trainer.max_time=null",
+              "+trainer.enable_progress_bar=false", "+trainer.enable_model_summary=false")
+    one, two = (Stage("train_flownet", "train", (*common, f"trainer.max_epochs={n}"),
+                      ("checkpoints/best.ckpt",)) for n in (1, 2))
+    run_stage(one, tmp_path / "runs", {}, log=lambda line: None, quiet=True)
+    folder = tmp_path / "runs" / "train_flownet"
+    (folder / DONE).unlink()  # `two` killed after its first epoch
+    (folder / PENDING).write_text(json.dumps({"key": stage_key(two, {}), "command": ""}))
+
+    record = run_stage(two, tmp_path / "runs", {}, log=lambda line: None, quiet=True)
+    last = folder / "checkpoints" / "last.ckpt"
+    assert f"ckpt_path={last}" in record.command and not record.reused
+    with (folder / "csv" / "version_1" / "metrics.csv").open() as f:
+        assert {float(r["epoch"]) for r in csv.DictReader(f)} == {1.0}  # epoch 0 not redone
+    assert torch.load(last, map_location="cpu", weights_only=True)["epoch"] == 1
+    assert [r["epoch"] for r in read_metrics(folder) if "val/loss" in r] == [0.0, 1.0]

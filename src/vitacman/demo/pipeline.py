@@ -190,11 +190,18 @@ class DemoResult:
 
 
 def run_demo(cfg: DictConfig, log=print) -> DemoResult:
-    """Run every stage (reusing finished ones unless `demo.force`), then write the report."""
+    """Run every stage (reusing finished ones unless `demo.force`), or those up to
+    `demo.until`, then write the report of the stages that ran."""
     from vitacman.demo.report import write_report
 
     demo = OmegaConf.to_container(cfg.demo, resolve=True)
     stages = demo_stages(demo, int(cfg.seed))
+    until = demo.get("until")
+    if until:  # stop the chain after this stage (e.g. decide on val before scoring the test)
+        names = [s.name for s in stages]
+        if until not in names:
+            raise ValueError(f"demo.until: no stage {until!r}; this chain's stages are {names}")
+        stages = stages[:names.index(until) + 1]
     root = Path(demo["root"])
     root.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()

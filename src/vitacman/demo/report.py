@@ -26,13 +26,21 @@ CURVE_KEYS = ("val/loss", "val/angle_deg")
 
 
 def read_metrics(folder: Path) -> list[dict[str, float]]:
-    """Rows of the CSV logger's metrics.csv under a training folder (empty cells dropped)."""
-    files = sorted(folder.glob("csv/version_*/metrics.csv"))
-    if not files:
-        return []
-    with files[-1].open() as f:
-        return [{k: float(v) for k, v in row.items() if v not in ("", None)}
-                for row in csv.DictReader(f)]
+    """Rows of the CSV logger's metrics.csv under a training folder (empty cells dropped).
+    A training resumed after a kill logs a new version from the epoch it went on from: its
+    rows replace the earlier versions' rows of that epoch and after."""
+    files = sorted(folder.glob("csv/version_*/metrics.csv"),
+                   key=lambda f: int(f.parent.name.removeprefix("version_")))
+    rows: list[dict[str, float]] = []
+    for path in files:
+        with path.open() as f:
+            new = [{k: float(v) for k, v in row.items() if v not in ("", None)}
+                   for row in csv.DictReader(f)]
+        start = min((r["epoch"] for r in new if "epoch" in r), default=None)
+        if start is not None:
+            rows = [r for r in rows if r.get("epoch", -1) < start]
+        rows += new
+    return rows
 
 
 def last_value(rows: Sequence[Mapping[str, float]], key: str) -> float | None:

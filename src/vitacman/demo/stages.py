@@ -7,7 +7,8 @@ of its command and of the keys of the stages it reads), its seconds and its comm
 with the same key reuses the folder; a different key (a changed option upstream or here), a
 missing output or `force` runs it again from an empty folder. A stage killed midway leaves
 `stage.pending.json` and no `stage.json`: the next run with the same key resumes in the same
-folder (the entry points resume: vitacman-build skips finished shards), another key clears it.
+folder (the entry points resume: vitacman-build skips finished shards, a training goes on from
+its `checkpoints/last.ckpt`), another key clears it.
 """
 
 from __future__ import annotations
@@ -59,12 +60,23 @@ class StageRecord:
     outputs: dict[str, Path] = field(default_factory=dict)
 
 
-def command_line(stage: Stage, folder: Path) -> list[str]:
-    """The shell form of the stage's command (what a user would type)."""
+def command_line(stage: Stage, folder: Path, extra: Sequence[str] = ()) -> list[str]:
+    """The shell form of the stage's command (what a user would type); `extra`: overrides
+    added to this run only (a resumed training's checkpoint), not part of its key."""
     if stage.multirun:
-        return [f"vitacman-{stage.entry_point}", "-m", *stage.overrides,
+        return [f"vitacman-{stage.entry_point}", "-m", *stage.overrides, *extra,
                 f"hydra.sweep.dir={folder}"]
-    return [f"vitacman-{stage.entry_point}", *stage.overrides, f"hydra.run.dir={folder}"]
+    return [f"vitacman-{stage.entry_point}", *stage.overrides, *extra,
+            f"hydra.run.dir={folder}"]
+
+
+def resume_overrides(stage: Stage, folder: Path) -> list[str]:
+    """What a killed stage needs to go on where it stopped: a training its last checkpoint
+    (Lightning writes it atomically each epoch), so it does not start again from epoch 0."""
+    last = folder / "checkpoints" / "last.ckpt"
+    if stage.entry_point == "train" and last.is_file():
+        return [f"ckpt_path={last}"]
+    return []
 
 
 def stage_key(stage: Stage, upstream: Mapping[str, str]) -> str:
@@ -91,12 +103,12 @@ CLI_FUNCTIONS = {"assets": "assets", "build": "build", "train": "train", "eval":
                  "infer": "infer"}
 
 
-def _python_command(stage: Stage, folder: Path) -> list[str]:
+def _python_command(stage: Stage, folder: Path, extra: Sequence[str] = ()) -> list[str]:
     """The same command as `command_line`, run by this interpreter (no PATH lookup)."""
     function = CLI_FUNCTIONS[stage.entry_point]
     program = (f"import sys; sys.argv[0] = 'vitacman-{stage.entry_point}'; "
                f"from vitacman.cli import {function}; {function}()")
-    return [sys.executable, "-c", program, *command_line(stage, folder)[1:]]
+    return [sys.executable, "-c", program, *command_line(stage, folder, extra)[1:]]
 
 
 LOG = "stage.log"
@@ -119,18 +131,19 @@ def run_stage(stage: Stage, root: Path, upstream: Mapping[str, str], force: bool
     error when it fails) instead of the console."""
     folder = Path(root) / stage.name
     key = stage_key(stage, upstream)
-    shown = shlex.join(command_line(stage, folder))
     outputs = {o: folder / o for o in stage.outputs}
     done = None if force else _finished(folder, key, stage.outputs)
     if done is not None:
         log(f"  reused ({done['seconds']:.0f} s when it ran): {folder}")
-        return StageRecord(stage.name, stage.title, folder, key, shown, done["seconds"], True,
-                           outputs)
+        return StageRecord(stage.name, stage.title, folder, key,
+                           shlex.join(command_line(stage, folder)), done["seconds"], True, outputs)
     pending = folder / PENDING
     resumable = (not force and pending.is_file()
                  and json.loads(pending.read_text()).get("key") == key)
     if folder.exists() and not resumable:
         shutil.rmtree(folder)
+    extra = resume_overrides(stage, folder) if resumable else []
+    shown = shlex.join(command_line(stage, folder, extra))
     folder.mkdir(parents=True, exist_ok=True)
     write_json_atomic(pending, {"key": key, "command": shown})
     log(f"  $ {shown}")
@@ -138,10 +151,10 @@ def run_stage(stage: Stage, root: Path, upstream: Mapping[str, str], force: bool
     if quiet:
         log(f"  (output in {folder / LOG})")
         with open(folder / LOG, "w") as out:
-            code = subprocess.call(_python_command(stage, folder), stdout=out,
+            code = subprocess.call(_python_command(stage, folder, extra), stdout=out,
                                    stderr=subprocess.STDOUT)
     else:
-        code = subprocess.call(_python_command(stage, folder))
+        code = subprocess.call(_python_command(stage, folder, extra))
     seconds = time.perf_counter() - start
     if code != 0:
         tail = "".join(f"\n    {line}" for line in _tail(folder / LOG)) if quiet else ""
