@@ -15,6 +15,23 @@ SECTIONS = ("## Stages", "## Dataset", "## Training", "## Settings chosen on the
             "## Tactile rollouts", "## Configuration")
 
 
+def demo_cli(root: Path, job_dir: Path, *overrides: str):
+    """`vitacman-demo` on the tiny demo's options in `root` (job folder `job_dir`); it must
+    exit 0. Returns the finished process (its stdout)."""
+    import json
+    import subprocess
+    import sys
+
+    from tests.conftest import TINY_DEMO
+
+    args = [f"demo.root={root}", *(f"{k}={json.dumps(v)}" for k, v in TINY_DEMO.items()),
+            *overrides, f"hydra.run.dir={job_dir}"]
+    done = subprocess.run([str(Path(sys.executable).parent / "vitacman-demo"), *args],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done
+
+
 def test_every_stage_runs_and_the_report_has_every_section(tiny_demo):
     cfg, result = tiny_demo
     partnet = Path(cfg.demo.partnet.dir).is_dir()  # ../shared's real object, where present
@@ -75,18 +92,8 @@ def test_the_cli_reuses_every_stage_and_keeps_the_results_for_a_seed_aggregate(t
                                                                                 tmp_path):
     """`vitacman-demo` with the same options reuses every stage and copies the direction
     stage's results into its job folder (what the aggregate over `-m seed=...` reads)."""
-    import json
-    import subprocess
-    import sys
-
-    from tests.conftest import TINY_DEMO
-
-    cfg, result = tiny_demo
-    args = [f"demo.root={result.root}", *(f"{k}={json.dumps(v)}" for k, v in TINY_DEMO.items())]
-    done = subprocess.run([str(Path(sys.executable).parent / "vitacman-demo"), *args,
-                           f"hydra.run.dir={tmp_path}"], capture_output=True, text=True,
-                          timeout=300)
-    assert done.returncode == 0, done.stderr[-2000:]
+    _, result = tiny_demo
+    done = demo_cli(result.root, tmp_path)
     n = len(result.records)
     assert f"({n} of {n} stages reused)" in done.stdout
     for name in ("results.json", "per_sample.csv"):
@@ -96,21 +103,10 @@ def test_the_cli_reuses_every_stage_and_keeps_the_results_for_a_seed_aggregate(t
 def test_until_stops_the_chain_after_the_named_stage(tiny_demo, tmp_path):
     """`vitacman-demo demo.until=select_no_normal` runs (here: reuses) the stages up to the val
     studies and no further: no held-out table in its report, no results for a seed aggregate."""
-    import json
-    import subprocess
-    import sys
-
-    from tests.conftest import TINY_DEMO
-
     cfg, result = tiny_demo
     names = [r.name for r in result.records]
-    args = [f"demo.root={result.root}", *(f"{k}={json.dumps(v)}" for k, v in TINY_DEMO.items()),
-            "demo.until=select_no_normal"]
     try:
-        done = subprocess.run([str(Path(sys.executable).parent / "vitacman-demo"), *args,
-                               f"hydra.run.dir={tmp_path}"], capture_output=True, text=True,
-                              timeout=300)
-        assert done.returncode == 0, done.stderr[-2000:]
+        done = demo_cli(result.root, tmp_path, "demo.until=select_no_normal")
         n = names.index("select_no_normal") + 1
         assert f"({n} of {n} stages reused)" in done.stdout
         report = result.report_md.read_text()
