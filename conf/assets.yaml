@@ -30,5 +30,8 @@ assets:
   output_dir: ${paths.data_dir}/assets/${assets.source}/seed_${seed}
   # read when source=partnet_mobility: one folder per object, as PartNet-Mobility ships them
   partnet_dir: ${oc.env:VITACMAN_PARTNET_DIR,${paths.data_dir}/partnet_mobility}
+  # source=partnet_mobility: a category outside the eight (Box, KitchenPot) is indexed as an
+  # extra, test-only category (its snake_case name, split test); false: skipped and listed
+  extra_categories: true
   strict: false                  # true: a folder that cannot be read stops the index (else skipped, listed)
   progress: true                 # tqdm bar

@@ -64,6 +64,10 @@ def assets(cfg: DictConfig) -> None:
         print(f"  skipped {len(result.skipped)} folders:")
         for reason in result.skipped:
             print(f"    {reason}")
+    if result.notes:
+        print(f"  {len(result.notes)} objects read with changes (one line each):")
+        for note in result.notes:
+            print(f"    {note}")
     print(f"index: {result.index_json} and {result.index_csv}")
 
 

@@ -106,9 +106,16 @@ def test_index_of_partnet_mobility_folders(fixture_folder, tmp_path):
         f"assets.partnet_dir={root}",
         "split=random",
     )
-    (entry,) = read_index(result.index_json)
+    entry, chair = read_index(result.index_json)
     assert entry.model.object_id == FIXTURE_ID and entry.model.category == "storage_furniture"
     assert entry.model.urdf_path.endswith("mobility_annotation_gapartnet.urdf")
+    # a category outside the eight: indexed as an extra, held-out category
+    assert (chair.model.category, chair.model.extra, chair.split) == ("chair", True, "test")
+    assert result.skipped == [] and result.counts["chair"] == {"test": 1}
+    result = run_catalog(tmp_path / "out1", "assets.source=partnet_mobility",
+                         f"assets.partnet_dir={root}", "split=random",
+                         "assets.extra_categories=false")
+    assert [e.model.object_id for e in read_index(result.index_json)] == [FIXTURE_ID]
     assert len(result.skipped) == 1 and result.skipped[0].startswith(
         "99999: unknown model_cat 'Chair'"
     )
@@ -116,7 +123,7 @@ def test_index_of_partnet_mobility_folders(fixture_folder, tmp_path):
     (broken / "mobility_annotation_gapartnet.urdf").write_text("<robot><link")  # cut short
     result = run_catalog(tmp_path / "out2", "assets.source=partnet_mobility",
                          f"assets.partnet_dir={root}", "split=random")
-    assert [e.model.object_id for e in read_index(result.index_json)] == [FIXTURE_ID]
+    assert [e.model.object_id for e in read_index(result.index_json)] == [FIXTURE_ID, "99999"]
     assert any(s.startswith("88888: unreadable:") and "urdf" in s for s in result.skipped)
     with pytest.raises(AssetError, match="mobility_annotation_gapartnet.urdf"):
         run_catalog(tmp_path / "out3", "assets.source=partnet_mobility",

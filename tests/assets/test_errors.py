@@ -81,6 +81,10 @@ def test_unknown_category(folder):
     (folder / "meta.json").write_text(json.dumps({**meta, "model_cat": "Chair"}))
     err = raises(folder, "meta.json", "unknown model_cat 'Chair'", "StorageFurniture", "TrashCan")
     assert isinstance(err, UnknownCategoryError)
+    extra = load_object(folder, extra_categories=True)
+    assert (extra.category, extra.extra) == ("chair", True)
+    (folder / "meta.json").write_text(json.dumps({**meta, "model_cat": "KitchenPot"}))
+    assert load_object(folder, extra_categories=True).category == "kitchen_pot"
 
 
 def test_missing_or_malformed_meta(folder):
@@ -97,9 +101,11 @@ def test_continuous_joint_is_revolute_on_minus_pi_pi(folder):
     edit(urdf, '<joint name="joint_0" type="revolute">', '<joint name="joint_0" type="continuous">')
     edit(urdf, '<limit lower="0.0" upper="1.6399113651738721"/>', "")
     with pytest.warns(
-        UserWarning, match=r"continuous joint 'joint_0' is treated as revolute on \[-pi, pi\]"
+        UserWarning, match=r"^45780: continuous joint\(s\) 'joint_0' treated as revolute on "
+                           r"\[-pi, pi\]$"
     ):
         model = load_object(folder)
+    assert model.notes == ("continuous joint(s) 'joint_0' treated as revolute on [-pi, pi]",)
     part = model.part(1)
     assert (part.joint_type, part.lower, part.upper, part.continuous) == (
         "revolute",

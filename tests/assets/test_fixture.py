@@ -87,17 +87,15 @@ def test_handles_sit_on_the_free_edge_of_their_door(model, fixture_folder):
         assert hinge_distance > 0.8 * door_width
 
 
-def test_without_gapartnet_files_there_are_no_holdable_parts(fixture_folder, tmp_path, model):
-    gapartnet = {
-        "mobility_annotation_gapartnet.urdf",
-        "link_annotation_gapartnet.json",
-        "semantics_gapartnet.txt",
-    }
-    plain = load_object(copy_text_files(fixture_folder, tmp_path / "45780", skip=gapartnet))
+def test_without_any_annotation_there_are_no_holdable_parts(fixture_folder, tmp_path, model):
+    """Neither GAPartNet's files nor PartNet's hierarchy: nothing marks the handles."""
+    skip = {"mobility_annotation_gapartnet.urdf", "link_annotation_gapartnet.json",
+            "semantics_gapartnet.txt", "mobility_v2.json", "result.json"}
+    plain = load_object(copy_text_files(fixture_folder, tmp_path / "45780", skip=skip))
     assert plain.urdf_path.endswith("/mobility.urdf")
     assert not plain.handles_annotated and plain.holdable_parts == ()
     assert [p.links for p in plain.movable_parts] == [("link_0",), ("link_1",)]  # handles merged
-    assert [p.semantic for p in plain.movable_parts] == ["rotation_door", "rotation_door"]
+    assert [p.semantic for p in plain.movable_parts] == ["hinge_door", "hinge_door"]
     for a, b in zip(plain.movable_parts, model.movable_parts, strict=True):
         np.testing.assert_allclose(a.axis, b.axis)
         np.testing.assert_allclose(a.origin, b.origin)

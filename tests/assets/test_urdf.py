@@ -79,11 +79,14 @@ def test_cycle_detached_from_the_root(tmp_path):
         read_urdf(urdf_file(tmp_path, body))
 
 
-def test_continuous_joint(tmp_path):
-    with pytest.warns(UserWarning, match="treated as revolute"):
-        urdf = read_urdf(urdf_file(tmp_path, TWO_LINKS + joint(jtype="continuous", extra="")))
+def test_continuous_joint_reads_as_revolute_and_writes_back_continuous(tmp_path):
+    urdf = read_urdf(urdf_file(tmp_path, TWO_LINKS + joint(jtype="continuous", extra="")))
     (j,) = urdf.joints
     assert (j.type, j.lower, j.upper, j.continuous) == ("revolute", -math.pi, math.pi, True)
+    text = urdf_to_string(urdf)
+    assert 'type="continuous"' in text and "<limit" not in text
+    (tmp_path / "again.urdf").write_text(text)
+    assert read_urdf(tmp_path / "again.urdf").joints == urdf.joints
 
 
 def test_primitive_geometry_needs_no_file_and_meshes_are_checked(tmp_path):

@@ -3,13 +3,16 @@
 `source: procedural` writes `per_category` objects of each category into `output_dir` as
 <category>_<index:04d> folders (resumable: complete folders made with the same seed and ranges
 are kept, other ones are refused); `source: partnet_mobility` indexes the PartNet-Mobility
-folders under `partnet_dir` in place, skipping categories other than the eight.
+folders under `partnet_dir` in place (the URDFs with PartNet's handles split off go to
+`output_dir/derived/`); categories outside the eight are indexed as extra, test-only categories
+(`extra_categories: true`) or skipped and listed.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,13 +33,15 @@ GENERATOR_VERSION = 1
 
 @dataclass(frozen=True)
 class CatalogResult:
-    """Where the index went, what it holds, and the folders skipped (PartNet-Mobility only)."""
+    """Where the index went, what it holds, the folders skipped and one line per object the
+    loader changed (PartNet-Mobility only)."""
 
     output_dir: Path
     index_json: Path
     index_csv: Path
     counts: dict[str, dict[str, int]]
     skipped: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
 
 def _provenance(seed: int, index: int, ranges: Mapping) -> dict:
@@ -95,10 +100,13 @@ def generate_procedural(
 
 
 def index_partnet(
-    root: Path, categories, progress: bool = True, strict: bool = False
+    root: Path, categories, progress: bool = True, strict: bool = False,
+    derived_dir: Path | None = None, extra_categories: bool = True,
 ) -> tuple[list[ObjectModel], list[str]]:
-    """Load every object folder under `root`; those outside `categories`, and (unless `strict`)
-    those that cannot be read, are skipped and listed with the reason."""
+    """Load every object folder under `root`; those of the eight categories outside
+    `categories`, those of other categories unless `extra_categories`, and (unless `strict`)
+    those that cannot be read, are skipped and listed with the reason. The loader's one-line
+    notes are kept in each model (`ObjectModel.notes`), not warned."""
     if not root.is_dir():
         raise AssetError(root, "PartNet-Mobility folder not found (set assets.partnet_dir)")
     folders = sorted(p for p in root.iterdir() if (p / MOBILITY_URDF).is_file())
@@ -107,7 +115,9 @@ def index_partnet(
     models, skipped = [], []
     for folder in tqdm(folders, desc="vitacman-assets", unit="object", disable=not progress):
         try:
-            model = load_object(folder)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # the notes, kept in the model
+                model = load_object(folder, derived_dir, extra_categories)
         except UnknownCategoryError as err:
             skipped.append(f"{folder.name}: {err.problem}")
             continue
@@ -116,7 +126,7 @@ def index_partnet(
                 raise
             skipped.append(f"{folder.name}: unreadable: {err}")
             continue
-        if model.category in categories:
+        if model.extra or model.category in categories:
             models.append(model)
         else:
             skipped.append(f"{folder.name}: category {model.category} not requested")
@@ -140,20 +150,27 @@ def build_catalog(assets: Mapping, split: Mapping, seed: int) -> CatalogResult:
         )
     elif assets["source"] == "partnet_mobility":
         models, skipped = index_partnet(Path(assets["partnet_dir"]), categories, progress,
-                                        bool(assets.get("strict", False)))
+                                        bool(assets.get("strict", False)),
+                                        output_dir / "derived",
+                                        bool(assets.get("extra_categories", True)))
     else:
         raise ValueError(
             f"assets.source must be procedural or partnet_mobility, got {assets['source']!r}"
         )
-    splits = assign_splits({m.object_id: m.category for m in models}, split, seed)
+    # extra categories (outside the paper's eight) are held out: test only
+    splits = assign_splits({m.object_id: m.category for m in models if not m.extra}, split, seed)
+    splits.update((m.object_id, "test") for m in models if m.extra)
     entries = [IndexEntry(m, splits[m.object_id]) for m in models]
     counts: dict[str, dict[str, int]] = {}
     for e in entries:
         counts.setdefault(e.model.category, {}).setdefault(e.split, 0)
         counts[e.model.category][e.split] += 1
-    info = {"source": assets["source"], "seed": int(seed), "split": dict(split), "counts": counts}
+    extra = sorted({m.category for m in models if m.extra})
+    info = {"source": assets["source"], "seed": int(seed), "split": dict(split), "counts": counts,
+            "extra_categories": extra}
     index_json, index_csv = write_index(output_dir, entries, info)
-    return CatalogResult(output_dir, index_json, index_csv, counts, skipped)
+    notes = [f"{m.object_id}: " + "; ".join(m.notes) for m in models if m.notes]
+    return CatalogResult(output_dir, index_json, index_csv, counts, skipped, notes)
 
 
 def procedural_catalog(output_dir: str | Path, categories: Sequence[str], per_category: int = 1,

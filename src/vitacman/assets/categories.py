@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from vitacman.assets.errors import UnknownCategoryError
@@ -34,3 +35,8 @@ def category_from_model_cat(model_cat: str, path: str | Path) -> str:
         raise UnknownCategoryError(
             path, f"unknown model_cat {model_cat!r}; the known categories are {known}"
         ) from None
+
+
+def extra_category(model_cat: str) -> str:
+    """The platform's name of a category outside the eight: `KitchenPot` -> `kitchen_pot`."""
+    return re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", model_cat).lower()

@@ -48,8 +48,10 @@ class PartAnnotation:
     bbox: tuple[tuple[float, float, float], ...] = ()
 
 
-def read_semantics(path: Path, links: set[str]) -> dict[str, Semantic]:
-    """link -> Semantic, each link checked against the URDF's `links`."""
+def read_semantics(path: Path, links: set[str],
+                   absent: list[Semantic] | None = None) -> dict[str, Semantic]:
+    """link -> Semantic, each link checked against the URDF's `links`: a row naming another
+    link raises, or is left out and appended to `absent` when that list is given."""
     if not path.is_file():
         raise AssetError(path, "semantics file not found")
     rows = {}
@@ -60,6 +62,9 @@ def read_semantics(path: Path, links: set[str]) -> dict[str, Semantic]:
         if len(fields) != 3:
             raise AssetError(path, f"line {number}: expected '<link> <joint kind> <label>'")
         row = Semantic(*fields)
+        if row.link not in links and absent is not None:
+            absent.append(row)
+            continue
         if row.link not in links:
             raise AssetError(path, f"line {number}: link {row.link!r} is not in the URDF")
         rows[row.link] = row

@@ -49,6 +49,8 @@ def write_index(root: Path, entries: Sequence[IndexEntry], info: Mapping) -> tup
     for entry in entries:
         model = entry.model.to_dict()
         model["urdf_path"] = _relative(Path(entry.model.urdf_path), root)
+        if entry.model.source_folder:
+            model["source_folder"] = _relative(Path(entry.model.source_folder), root)
         records.append({**entry.row(root), "model": model})
     json_path, csv_path = root / INDEX_JSON, root / INDEX_CSV
     json_path.write_text(json.dumps({**info, "objects": records}, indent=2, sort_keys=True) + "\n")
@@ -67,5 +69,7 @@ def read_index(path: str | Path) -> list[IndexEntry]:
     for record in json.loads(path.read_text())["objects"]:
         model = dict(record["model"])
         model["urdf_path"] = str((root / model["urdf_path"]).resolve())
+        if model.get("source_folder"):
+            model["source_folder"] = str((root / model["source_folder"]).resolve())
         entries.append(IndexEntry(ObjectModel.from_dict(model), record["split"]))
     return entries

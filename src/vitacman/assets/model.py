@@ -72,9 +72,13 @@ class HoldablePart:
 class ObjectModel:
     """An articulated object: identity, URDF, movable parts (k = 1..K) and handles.
 
-    `handles_annotated` is False when the source has no GAPartNet annotation: handles are then
-    not separate links, and `holdable_parts` is empty because nothing marks them, not because
-    the object has none.
+    `handle_source` says where the handles came from: "gapartnet" (its annotated URDF),
+    "partnet_hierarchy" (PartNet's own part tree: the handle meshes split off into links of a
+    derived URDF, written outside the object's folder, `source_folder`) or "" (no annotation:
+    handles are not separate links, and `holdable_parts` is empty because nothing marks them,
+    not because the object has none). `extra`: a category outside the paper's eight (held out,
+    test only). `notes`: what the loader changed or ignored (frozen joints, links missing from
+    the URDF, continuous joints), one line each.
     """
 
     object_id: str
@@ -85,6 +89,10 @@ class ObjectModel:
     movable_parts: tuple[MovablePart, ...] = field(default_factory=tuple)
     holdable_parts: tuple[HoldablePart, ...] = field(default_factory=tuple)
     handles_annotated: bool = False
+    handle_source: str = ""
+    source_folder: str = ""
+    extra: bool = False
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
@@ -95,11 +103,14 @@ class ObjectModel:
         object.__setattr__(self, "urdf_path", str(self.urdf_path))
         object.__setattr__(self, "movable_parts", tuple(self.movable_parts))
         object.__setattr__(self, "holdable_parts", tuple(self.holdable_parts))
+        object.__setattr__(self, "notes", tuple(self.notes))
+        object.__setattr__(self, "source_folder", str(self.source_folder))
 
     @property
     def folder(self) -> Path:
-        """The object's folder (the URDF's directory)."""
-        return Path(self.urdf_path).parent
+        """The object's folder: `source_folder` where the URDF was derived elsewhere, else the
+        URDF's directory."""
+        return Path(self.source_folder or Path(self.urdf_path).parent)
 
     @property
     def joint_types(self) -> tuple[str, ...]:

@@ -8,7 +8,6 @@ pose of its child link frame in its parent link frame; its axis is in the child 
 from __future__ import annotations
 
 import math
-import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -168,11 +167,6 @@ def _joint(element: ET.Element, links: set[str], path: Path) -> Joint:
     if jtype != "fixed" and norm < 1e-9:
         raise AssetError(path, f"joint {name!r} has a zero axis")
     lower, upper = _limits(element, name, jtype, path)
-    if jtype == "continuous":
-        warnings.warn(
-            f"{path}: continuous joint {name!r} is treated as revolute on [-pi, pi]",
-            stacklevel=4,
-        )
     return Joint(
         name=name,
         type="revolute" if jtype == "continuous" else jtype,
@@ -281,13 +275,14 @@ def urdf_to_string(urdf: Urdf) -> str:
                 _add_origin(shape, ref.xyz, ref.rpy)
                 ET.SubElement(ET.SubElement(shape, "geometry"), "mesh", filename=ref.filename)
     for j in urdf.joints:
-        element = ET.SubElement(robot, "joint", name=j.name, type=j.type)
+        element = ET.SubElement(robot, "joint", name=j.name,
+                                type="continuous" if j.continuous else j.type)
         _add_origin(element, j.xyz, j.rpy)
         if j.type != "fixed":
             ET.SubElement(element, "axis", xyz=_xyz(j.axis))
         ET.SubElement(element, "parent", link=j.parent)
         ET.SubElement(element, "child", link=j.child)
-        if j.type in MOVABLE_TYPES:
+        if j.type in MOVABLE_TYPES and not j.continuous:
             ET.SubElement(
                 element, "limit", lower=format_number(j.lower), upper=format_number(j.upper)
             )
