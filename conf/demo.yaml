@@ -22,7 +22,9 @@ demo:
   until: null                  # a stage's name (e.g. select_no_normal): the chain stops after
                                # it and the report shows the stages that ran
   assets:                      # vitacman-assets: the eight categories, paper split
-    per_category: 3
+    source: procedural         # or partnet_mobility: the real objects of partnet_dir
+    partnet_dir: null          # (source=partnet_mobility) one folder per object
+    per_category: 3            # (source=procedural) objects of each category
     # the storage furniture with flap doors (bottom- or top-hinged), as table_direction_cpu's
     # recipe has it (kept on val: docs/results/direction_cpu.md)
     overrides: ["assets/storage_furniture=varied"]
@@ -44,12 +46,16 @@ demo:
     overrides: []
   direction:                   # vitacman-eval eval=direction
     overrides: [eval.diagnose_flow=true]
+  direction_extra:             # the direction table on these categories of the test split
+    categories: []             # (e.g. [box, kitchen_pot]: outside the eight); []: no stage
+    overrides: []
   partnet:                     # real PartNet-Mobility objects scored with the same nets (an
     # extra table; no stage where the folder is absent)
     dir: ${oc.env:VITACMAN_PARTNET_DIR,${paths.root_dir}/../shared/assets/partnet_mobility}
     dataset_overrides: [dataset=small, dataset.views_per_object=20, dataset.n_shards=1]
     overrides: [eval.diagnose_flow=true]
   rollout:                     # vitacman-eval eval=rollout: every method's direction, Tac-Man and
+    enabled: true              # false: no rollout stage
     name: rollout              # open loop, plus the true direction rotated by 30 and 60 deg
     shards: 1                  # > 1: a multirun of this many shards (joblib), merged
     variants: {}               # more rollout stages: <name>_<key>, with these overrides added

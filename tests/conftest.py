@@ -34,6 +34,22 @@ def partnet_dir():
 
 
 @pytest.fixture(scope="session")
+def partnet_public_dir():
+    """The 115 real PartNet-Mobility objects without GAPartNet files (one folder each), or a
+    clean skip where the shared folder is absent (set VITACMAN_PARTNET_PUBLIC_DIR)."""
+    from pathlib import Path
+
+    from vitacman.config import ROOT_DIR
+
+    root = Path(os.environ.get("VITACMAN_PARTNET_PUBLIC_DIR", ROOT_DIR.parent / "shared"
+                               / "assets" / "partnet_mobility_public"))
+    if not root.is_dir():
+        pytest.skip(f"real PartNet-Mobility objects not found at {root} "
+                    "(set VITACMAN_PARTNET_PUBLIC_DIR)")
+    return root
+
+
+@pytest.fixture(scope="session")
 def renderer():
     """Skip cleanly when SAPIEN has no rendering device (no GPU and no software driver)."""
     sim = pytest.importorskip("vitacman.sim")

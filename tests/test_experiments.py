@@ -2,6 +2,7 @@
 assets and checkpoints (the way lightning-hydra-template tests its experiments): no
 experiment config rots. Shrinking changes sizes and devices, never what is computed."""
 
+import csv
 import importlib
 import json
 
@@ -49,9 +50,13 @@ EXPERIMENTS = {
 }
 
 
+# experiments on the real objects of ../shared/assets/partnet_mobility_public: their own tests
+REAL_EXPERIMENTS = {"table_direction_real"}
+
+
 def test_every_experiment_has_a_smoke_run():
     found = {p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")}
-    assert found == set(EXPERIMENTS), "add the new experiment to EXPERIMENTS"
+    assert found == set(EXPERIMENTS) | REAL_EXPERIMENTS, "add the new experiment to EXPERIMENTS"
 
 
 def _data_overrides(name: str, primary: str, demo, run_dir) -> list[str]:
@@ -115,3 +120,45 @@ def test_a_model_with_the_wrong_datamodule_is_a_clear_error(tmp_path):
         run_training(compose("train", ["model=detector", f"paths.run_dir={tmp_path}"]))
     with pytest.raises(ValueError, match="point clouds"):
         run_training(compose("train", ["datamodule=coco", f"paths.run_dir={tmp_path}"]))
+
+
+def test_table_direction_real_runs_its_chain_on_a_few_real_objects(partnet_public_dir, renderer,
+                                                                    tmp_path):
+    """experiment=table_direction_real at the tiny demo's sizes on one real object of each
+    split and category of two training and two held-out categories plus the extra ones: the
+    objects indexed in place with their hierarchy's handles, rendered, three nets trained, the
+    estimators chosen on val, the held-out table on the held-out categories only and the
+    extra categories' own table; no rollout stage."""
+    from omegaconf import OmegaConf
+    from tests.conftest import tiny_demo_config
+
+    from vitacman.demo import run_demo
+
+    cfg = tiny_demo_config(tmp_path, ["experiment=table_direction_real", "demo.partnet.dir=null",
+                                      f"demo.assets.partnet_dir={partnet_public_dir}"],
+                           check_types=True)
+    for key, value in {
+        "demo.assets.overrides": ["assets.categories=[microwave,storage_furniture,dishwasher,"
+                                  "table]"],
+        "demo.dataset.overrides": [*cfg.demo.dataset.overrides,
+                                   "dataset.max_objects_per_split_category=1"],
+        "demo.direction.overrides": ["eval.progress=false", "eval.categories=[dishwasher,table]"],
+        "demo.direction_extra.overrides": ["eval.progress=false"],
+    }.items():
+        OmegaConf.update(cfg, key, value, merge=False)
+    result = run_demo(cfg, log=lambda line: None)
+    names = [r.name for r in result.records]
+    assert names[0] == "assets" and "direction_extra" in names
+    assert not any(n.startswith(("rollout", "partnet_")) for n in names)
+    index = json.loads((tmp_path / "assets" / "index.json").read_text())
+    objects = index["objects"] if isinstance(index, dict) else index
+    assert any(o["model"]["handle_source"] == "partnet_hierarchy" for o in objects)
+    manifest = json.loads((tmp_path / "dataset" / "manifest.json").read_text())
+    extra = {"box", "kitchen_pot"}
+    assert extra <= set(manifest["counts"]["by_split_category"]["test"])
+    for stage, wanted in (("direction", {"dishwasher", "table"}), ("direction_extra", extra)):
+        with open(tmp_path / stage / "per_sample.csv", newline="") as f:
+            categories = {row["category"] for row in csv.DictReader(f)}
+        assert categories and categories <= wanted, (stage, categories)
+    report = result.report_md.read_text()
+    assert "extra categories (box, kitchen_pot)" in report

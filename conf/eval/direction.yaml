@@ -12,6 +12,7 @@ defaults:
 name: direction
 dataset: ${paths.data_dir}/datasets/smoke_procedural_seed${seed}/manifest.json
 split: test               # the held-out categories
+categories: null          # a list: only these object categories' views (null: all of the split)
 reference: vitacman       # tested against every other method (one-sided, paired)
 # The main table follows the paper's protocol. Its criteria were fixed here, from the paper
 # and from the learning-free methods (Normal-only, the oracle), before any learned method's

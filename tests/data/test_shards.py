@@ -199,6 +199,20 @@ def test_dataset_from_manifest_with_split_filter(view, tmp_path):
     np.testing.assert_array_equal(val[1]["flows"], views[4]["flows"])
 
 
+def test_dataset_category_filter_keeps_only_those_categories_of_the_split(view, tmp_path):
+    views = [view(f"{c}_{j}/v000", category=c, split="test")
+             for j, c in enumerate(["table", "box", "oven", "box"])]
+    with ShardWriter(tmp_path / "shards" / "shard_0.h5") as writer:
+        for v in views:
+            writer.write(v)
+    write_manifest(tmp_path / "manifest.json", merge_manifests(
+        [shard_summary(shard="shards/shard_0.h5", samples=views, seconds=1.0)]))
+    boxes = ViewDataset(tmp_path / "manifest.json", split="test", categories=["box"])
+    assert [e["sample_id"] for e in boxes.entries] == ["box_1/v000", "box_3/v000"]
+    assert_same_view(boxes[1], views[3])
+    assert len(ViewDataset(tmp_path / "manifest.json", split="val", categories=["box"])) == 0
+
+
 def test_stale_manifest_is_detected_at_read(view, tmp_path):
     _, summaries = write_shards(view, tmp_path, [2, 2])
     summaries[1]["samples"].reverse()

@@ -213,3 +213,31 @@ def test_a_killed_training_goes_on_from_its_last_checkpoint(tmp_path):
         assert {float(r["epoch"]) for r in csv.DictReader(f)} == {1.0}  # epoch 0 not redone
     assert torch.load(last, map_location="cpu", weights_only=True)["epoch"] == 1
     assert [r["epoch"] for r in read_metrics(folder) if "val/loss" in r] == [0.0, 1.0]
+
+
+def test_table_direction_real_indexes_real_objects_and_scores_extra_categories_apart(tmp_path):
+    """experiment=table_direction_real: the assets stage indexes PartNet-Mobility folders in
+    place, 30 views a training object, the held-out table on the paper's four held-out
+    categories, the extra categories in a stage of their own, no rollout stage."""
+    chain = {}
+    for entry_point in ("assets", "build", "eval"):
+        chain.update(chain_overrides(tmp_path, entry_point, "experiment=table_direction_real",
+                                     f"demo.assets.partnet_dir={tmp_path}"))
+    assert "assets.source=partnet_mobility" in chain["assets"]
+    assert f"assets.partnet_dir={tmp_path}" in chain["assets"]
+    assert not any(o.startswith("assets.per_category") for o in chain["assets"])
+    assert "dataset.split_cameras={train: {views_per_object: 30}}" in chain["dataset"]
+    assert "eval.categories=[dishwasher,door,oven,table]" in chain["direction"]
+    assert "eval.categories=[box,kitchen_pot]" in chain["direction_extra"]
+    for name in ("direction", "direction_extra"):  # the same nets and val-chosen settings
+        assert any(o.startswith("eval.hparams_from=") for o in chain[name])
+    assert not any(name.startswith("rollout") for name in chain)
+
+
+def test_the_procedural_chain_has_no_extra_stage_and_a_bad_source_is_a_clear_error(tmp_path):
+    from vitacman.demo.pipeline import assets_stage
+
+    names = chain_overrides(tmp_path, "eval", "experiment=table_direction_cpu")
+    assert "direction_extra" not in names and "rollout" in names
+    with pytest.raises(ValueError, match="procedural or partnet_mobility"):
+        assets_stage({"source": "shapenet"}, 0, tmp_path)

@@ -6,9 +6,10 @@ from vitacman.eval import direction as ev
 
 
 @pytest.fixture(scope="package")
-def test_split(tmp_path_factory, renderer):
-    """A built dataset of two held-out objects: a door (revolute) and a table (drawers), at
-    200x150: handles are a few pixels, so the runs below take a visible handle from 1 pixel."""
+def test_manifest(tmp_path_factory, renderer):
+    """The manifest of a built dataset of two held-out objects: a door (revolute) and a table
+    (drawers), at 200x150: handles are a few pixels, so the runs below take a visible handle
+    from 1 pixel."""
     from vitacman.assets.catalog import procedural_catalog
     from vitacman.data.builder import build_config, run_build
 
@@ -20,4 +21,10 @@ def test_split(tmp_path_factory, renderer):
     manifest = run_build(dataset, render, 0, None, False)
     stored, skipped = manifest["counts"]["by_split"]["test"], manifest["skipped"]["total"]
     assert stored + skipped == 6 and stored >= 5  # a view may show no movable part
-    return ev.open_split(tmp / "ds" / "manifest.json", "test")
+    return tmp / "ds" / "manifest.json"
+
+
+@pytest.fixture(scope="package")
+def test_split(test_manifest):
+    """The held-out views of `test_manifest`."""
+    return ev.open_split(test_manifest, "test")

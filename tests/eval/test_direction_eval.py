@@ -256,3 +256,12 @@ def test_a_flow_that_raises_is_a_counted_failure_not_a_crash(test_split):
     reasons = {r["failures"].get(("centroid", "broken")) for r in records}
     assert reasons == {"bad input: the net refused this view"}
     assert not any(r["flow"] for r in records)
+
+
+def test_eval_categories_keeps_only_those_categories_with_a_clear_error_when_none(
+        test_manifest):
+    tables = ev.open_split(test_manifest, "test", categories=["table"])
+    assert len(tables) and {e["category"] for e in tables.entries} == {"table"}
+    assert len(ev.open_split(test_manifest, "test")) > len(tables)  # the door's views too
+    with pytest.raises(ValueError, match=r"no 'test' views of categories \['box'\]"):
+        ev.open_split(test_manifest, "test", categories=["box"])

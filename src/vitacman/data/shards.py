@@ -184,14 +184,16 @@ class ViewDataset(Dataset):
 
     `source` is a manifest JSON path (shard paths relative to its folder) or a sequence of
     shard paths (their indexes are read once here). `fields` limits the arrays read; `split`
-    keeps only that split. `entries[i]` holds the string fields of sample i without reading it.
+    keeps only that split, `categories` (a sequence) only those object categories.
+    `entries[i]` holds the string fields of sample i without reading it.
     Shard files are opened lazily by the process that reads them and never reused across a
     fork or pickled, so DataLoader workers (fork or spawn) and DDP ranks with a
     DistributedSampler each open their own handles.
     """
 
     def __init__(self, source: str | os.PathLike | Sequence[str | os.PathLike],
-                 fields: Iterable[str] | None = None, split: str | None = None):
+                 fields: Iterable[str] | None = None, split: str | None = None,
+                 categories: Sequence[str] | None = None):
         self.fields = resolve_fields(fields)
         if isinstance(source, (str, os.PathLike)):
             if Path(source).suffix != ".json":
@@ -201,7 +203,8 @@ class ViewDataset(Dataset):
             shards, sizes, entries = _from_shards([Path(p) for p in source])
         # (shard, index in shard) of every sample, in global order
         locations = [(s, j) for s, size in enumerate(sizes) for j in range(size)]
-        keep = [i for i, e in enumerate(entries) if split is None or e["split"] == split]
+        keep = [i for i, e in enumerate(entries) if (split is None or e["split"] == split)
+                and (categories is None or e["category"] in categories)]
         self.shards, self.sizes = shards, sizes
         self.entries = [entries[i] for i in keep]
         self._locations = np.asarray([locations[i] for i in keep], dtype=np.int64).reshape(-1, 2)

@@ -1,7 +1,8 @@
 """`vitacman-demo`: the whole of Vi-TacMan on procedural objects, stage after stage, one report.
 
 Stages (folders under `demo.root`, each a cached `Stage`):
-  assets                 procedural objects of the eight categories (paper split by category)
+  assets                 procedural objects of the eight categories (paper split by category),
+                         or real PartNet-Mobility objects (`demo.assets.source`)
   dataset                rendered views (training categories train/val, held-out test)
   train_<model>          the flow net, the no-normal ablation and FlowBot3D (CSV-logged);
                          with `demo.train.nets` > 1 also train_<model>_<i>, more nets of each
@@ -10,6 +11,8 @@ Stages (folders under `demo.root`, each a cached `Stage`):
                          study, conf/hparams_search/); applied to the stages below
   direction              the direction table on the held-out categories: five methods,
                          paired one-sided tests, violin plot
+  direction_extra        where `demo.direction_extra.categories` is set: the same on those
+                         (extra, test-only) categories, a table of their own
   rollout                tactile rollouts from each method's direction, Tac-Man and open loop
                          (`demo.rollout.name`; `shards` > 1: a multirun of shards merged into
                          one table; `variants`: more such stages, e.g. gravity off; `partnet`:
@@ -47,10 +50,7 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
     index = root / "assets" / "index.json"
     dataset = root / "dataset"
     stages = [
-        Stage("assets", "assets",
-              (f"seed={seed}", f"assets.per_category={demo['assets']['per_category']}",
-               f"assets.output_dir={root / 'assets'}", *_listed(demo["assets"]["overrides"])),
-              ("index.json",), title="Procedural objects"),
+        assets_stage(demo["assets"], seed, root),
         Stage("dataset", "build",
               (f"seed={seed}", f"assets.index={index}", f"dataset.root={dataset}",
                *_listed(demo["dataset"]["overrides"])),
@@ -109,18 +109,51 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
          *method_overrides, *chosen, *_listed(demo["direction"]["overrides"])),
         ("results.json", "table.md", "violin.png"), after=("dataset", *trained, *studies),
         title="Direction estimation on held-out categories"))
+    extra = demo.get("direction_extra") or {}
+    if extra.get("categories"):  # categories outside the paper's eight: their own table
+        stages.append(Stage(
+            "direction_extra", "eval",
+            (f"seed={seed}", "eval=direction", f"eval.dataset={dataset / 'manifest.json'}",
+             f"eval.categories=[{','.join(map(str, extra['categories']))}]",
+             *method_overrides, *chosen, *_listed(extra.get("overrides"))),
+            ("results.json", "table.md", "violin.png"),
+            after=("dataset", *trained, *studies),
+            title="Direction estimation on the extra categories ("
+                  + ", ".join(map(str, extra["categories"])) + ")"))
     stages += rollout_stages(demo["rollout"], seed, index, "test", [*method_overrides, *chosen],
                              ("assets", *trained, *studies))
     return stages + partnet_stages(demo, seed, [*method_overrides, *chosen],
                                    (*trained, *studies))
 
 
+def assets_stage(assets: Mapping, seed: int, root: Path) -> Stage:
+    """`demo.assets`: procedural objects (`per_category` of each category), or with
+    `source: partnet_mobility` the real objects of `partnet_dir` indexed in place."""
+    source = assets.get("source", "procedural")
+    if source == "procedural":
+        chosen = (f"assets.per_category={assets['per_category']}",)
+        title = "Procedural objects"
+    elif source == "partnet_mobility":
+        chosen = ("assets.source=partnet_mobility", f"assets.partnet_dir={assets['partnet_dir']}")
+        title = "PartNet-Mobility objects"
+    else:
+        raise ValueError(f"demo.assets.source must be procedural or partnet_mobility, got "
+                         f"{source!r}")
+    return Stage("assets", "assets",
+                 (f"seed={seed}", *chosen, f"assets.output_dir={root / 'assets'}",
+                  *_listed(assets.get("overrides"))),
+                 ("index.json",), title=title)
+
+
 def rollout_stages(rollout: Mapping, seed: int, index: Path, split: str,
                    method_overrides: Sequence[str], after: Sequence[str],
                    prefix: str = "") -> list[Stage]:
-    """The rollout stage `rollout.name` (`demo.rollout`) and one per `rollout.variants` entry
+    """The rollout stage `rollout.name` (`demo.rollout`; none where `enabled` is false) and one
+    per `rollout.variants` entry
     (`<name>_<variant>`, its overrides added), on `split` of `index`; with `shards` > 1 each
     is a multirun of that many shards (joblib, one process per shard) merged into one table."""
+    if not rollout.get("enabled", True):
+        return []
     shards = int(rollout.get("shards") or 1)
     variants = {"": [], **{f"_{k}": v for k, v in (rollout.get("variants") or {}).items()}}
     stages = []

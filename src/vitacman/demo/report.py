@@ -167,6 +167,9 @@ def report_markdown(root: Path, records: Sequence[StageRecord], demo: Mapping,
     if "direction" in by_name:
         lines += ["", "## Direction estimation (held-out categories)", "",
                   *_direction_section(by_name["direction"], root)]
+    if "direction_extra" in by_name:
+        lines += ["", f"## {by_name['direction_extra'].title}", "",
+                  *_direction_section(by_name["direction_extra"], root)]
     for name in rollouts:
         if name in by_name and not name.startswith("partnet_"):
             lines += ["", f"## {by_name[name].title}", "",

@@ -419,14 +419,17 @@ def write_flow_diagnosis(out_dir: Path, main: list[dict], names: list[str]) -> d
     return paths
 
 
-def open_split(manifest: Path, split: str) -> ViewDataset:
-    """The views of one split of a built dataset, with a clear error when there are none."""
+def open_split(manifest: Path, split: str | None, categories=None) -> ViewDataset:
+    """The views of one split of a built dataset (of `categories` only, when given), with a
+    clear error when there are none."""
     if not Path(manifest).exists():
         raise FileNotFoundError(f"no dataset manifest at {manifest}: build one with "
                                 "vitacman-build (and set eval.dataset=.../manifest.json)")
-    dataset = ViewDataset(manifest, fields=FIELDS, split=split)
+    categories = None if categories is None else [str(c) for c in categories]
+    dataset = ViewDataset(manifest, fields=FIELDS, split=split, categories=categories)
     if len(dataset) == 0:
-        raise ValueError(f"{manifest} has no {split!r} views")
+        among = f" of categories {categories}" if categories is not None else ""
+        raise ValueError(f"{manifest} has no {split!r} views{among}")
     return dataset
 
 
@@ -452,7 +455,7 @@ def run_eval(cfg, out_dir: Path) -> str:
 
     protocol = Protocol.from_config(OmegaConf.to_container(cfg.eval.protocol, resolve=True))
     methods, skipped = build_methods(OmegaConf.to_container(cfg.eval.methods, resolve=True))
-    dataset = open_split(Path(cfg.eval.dataset), cfg.eval.split)
+    dataset = open_split(Path(cfg.eval.dataset), cfg.eval.split, cfg.eval.get("categories"))
     names = [m.name for m in methods]
     reference = cfg.eval.reference if cfg.eval.reference in names else None
     records, seconds = run_methods(dataset, methods, protocol, bool(cfg.eval.progress),
