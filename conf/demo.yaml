@@ -31,6 +31,9 @@ demo:
   dataset:                     # vitacman-build
     overrides: [dataset=smoke, dataset.views_per_object=6, dataset.max_objects_per_split_category=null]
   train:                       # vitacman-train, one run per model
+    data: own                  # the nets' training views: own (the dataset stage's),
+                               # procedural (demo.procedural's objects only) or both; the
+                               # val studies and the tables use the dataset stage's views
     models: [flownet, flownet_no_normal, flowbot3d]
     experiment: flownet_smoke
     num_points: 1024           # the training density; the direction methods use it too
@@ -39,6 +42,10 @@ demo:
                                # flows are averaged; net i trains with seed + 1000 i)
     overrides: []              # experiment=flownet_smoke stops at trainer.max_time (3 min)
     model_overrides: {}        # more overrides for one model's run: {flownet: [...]}
+  procedural:                  # demo.train.data procedural or both: these objects, rendered
+    per_category: 10           # (table_direction_cpu's objects and views at the same seed)
+    overrides: ["assets/storage_furniture=varied"]
+    dataset_overrides: [dataset=small, dataset.views_per_object=20, "dataset.splits=[train,val]"]
   select:                      # vitacman-eval -m hparams_search=<search>: one Optuna study per
     searches:                  # method on the val split; the direction and rollout stages
       vitacman: direction_estimator            # take the winners (eval.hparams_from)

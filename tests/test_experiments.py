@@ -51,7 +51,8 @@ EXPERIMENTS = {
 
 
 # experiments on the real objects of ../shared/assets/partnet_mobility_public: their own tests
-REAL_EXPERIMENTS = {"table_direction_real"}
+REAL_EXPERIMENTS = {"table_direction_real", "table_direction_real_procedural",
+                    "table_direction_real_both"}
 
 
 def test_every_experiment_has_a_smoke_run():

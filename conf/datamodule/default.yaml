@@ -2,6 +2,7 @@
 # the view's points. Train/val come from the dataset manifest's splits (test is held out).
 _target_: vitacman.data.datamodule.FlowDataModule
 dataset: ${paths.data_dir}/datasets/smoke_procedural_seed0   # a vitacman-build root (or its manifest.json)
+more_datasets: []          # more roots: their train/val views are added to dataset's (a union)
 num_points: 8192
 batch_size: 32
 num_workers: 4

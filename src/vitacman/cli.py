@@ -186,12 +186,18 @@ def demo(cfg: DictConfig) -> None:
         result = run_demo(cfg)
     except (StageFailed, ValueError) as err:
         _fail("vitacman-demo", err)
-    direction = result.root / "direction"
     job_dir = Path(HydraConfig.get().runtime.output_dir)
-    scored = any(r.name == "direction" for r in result.records)  # not cut by demo.until
-    for name in ("results.json", "per_sample.csv"):  # for the seeds' aggregate (-m seed=...)
-        if scored and (direction / name).is_file() and job_dir.resolve() != direction.resolve():
-            shutil.copyfile(direction / name, job_dir / name)
+    scored = {r.name for r in result.records}  # not cut by demo.until
+    # for the seeds' aggregate (-m seed=...): the held-out table's results into the job
+    # folder, further direction tables' into <job>/<stage>/
+    for stage, target in (("direction", job_dir), ("direction_extra", job_dir / "direction_extra")):
+        source = result.root / stage
+        if stage not in scored or target.resolve() == source.resolve():
+            continue
+        for name in ("results.json", "per_sample.csv"):
+            if (source / name).is_file():
+                target.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(source / name, target / name)
     reused = sum(r.reused for r in result.records)
     print(f"vitacman-demo: done in {result.seconds / 60:.1f} min ({reused} of "
           f"{len(result.records)} stages reused)")

@@ -82,6 +82,23 @@ def test_datamodule_batches(dataset):
     assert len(dm.val_set) == 4
 
 
+def test_more_datasets_add_their_train_and_val_views(tmp_path, dataset):
+    other = tmp_path / "other"
+    write_synthetic_dataset(other, n_train=3, n_val=1, n=300, seed=1, prefix="proc")
+    alone = FlowDataModule(dataset, num_points=64)
+    both = FlowDataModule(dataset, num_points=64, more_datasets=[other])
+    alone.setup("fit")
+    both.setup("fit")
+    assert len(both.train_set) == len(alone.train_set) + 2 * 3  # two parts a view
+    assert len(both.val_set) == len(alone.val_set) + 2 * 1
+    ids = [both.train_set[i]["sample_id"] for i in range(len(both.train_set))]
+    assert ids[: len(alone.train_set)] == [alone.train_set[i]["sample_id"]
+                                           for i in range(len(alone.train_set))]
+    assert all(i.startswith("proc_") for i in ids[len(alone.train_set):])
+    with pytest.raises(ValueError, match="more than one"):  # the same views twice
+        FlowDataModule(dataset, num_points=64, more_datasets=[dataset]).setup("fit")
+
+
 def test_clear_errors(tmp_path, dataset):
     with pytest.raises(FileNotFoundError, match="no dataset"):
         FlowDataModule(tmp_path / "missing")

@@ -98,6 +98,7 @@ def test_the_cli_reuses_every_stage_and_keeps_the_results_for_a_seed_aggregate(t
     assert f"({n} of {n} stages reused)" in done.stdout
     for name in ("results.json", "per_sample.csv"):
         assert (tmp_path / name).read_bytes() == (result.root / "direction" / name).read_bytes()
+    assert not (tmp_path / "direction_extra").exists()  # no such stage in the tiny demo
 
 
 def test_until_stops_the_chain_after_the_named_stage(tiny_demo, tmp_path):

@@ -241,3 +241,39 @@ def test_the_procedural_chain_has_no_extra_stage_and_a_bad_source_is_a_clear_err
     assert "direction_extra" not in names and "rollout" in names
     with pytest.raises(ValueError, match="procedural or partnet_mobility"):
         assets_stage({"source": "shapenet"}, 0, tmp_path)
+
+
+@pytest.mark.parametrize("data", ["procedural", "both"])
+def test_the_nets_train_on_procedural_objects_or_both_and_are_chosen_and_scored_on_real_ones(
+        tmp_path, data):
+    """experiment=table_direction_real_<data>: two more stages render table_direction_cpu's
+    procedural objects (same seed, same settings) for the trainings only; the val studies and
+    the tables stay on the real dataset."""
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+    from vitacman.demo.pipeline import demo_stages
+
+    cfg = compose("demo", [f"experiment=table_direction_real_{data}", f"demo.root={tmp_path}"])
+    stages = {s.name: s for s in demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)}
+    cpu = compose("demo", ["experiment=table_direction_cpu", f"demo.root={tmp_path}"])
+    cpu_stages = {s.name: s for s in demo_stages(OmegaConf.to_container(cpu.demo, resolve=True),
+                                                 0)}
+    assert "assets.per_category=10" in stages["procedural_assets"].overrides
+    assert "assets/storage_furniture=varied" in stages["procedural_assets"].overrides
+    rendered = stages["procedural_dataset"].overrides
+    assert all(o in rendered for o in cpu_stages["dataset"].overrides
+               if o.startswith(("dataset=", "dataset.views")))
+    train = stages["train_flownet"]
+    own, procedural = tmp_path / "dataset", tmp_path / "procedural_dataset"
+    if data == "procedural":
+        assert f"datamodule.dataset={procedural}" in train.overrides
+        assert "procedural_dataset" in train.after and "dataset" not in train.after
+    else:
+        assert f"datamodule.dataset={own}" in train.overrides
+        assert f"datamodule.more_datasets=[{procedural}]" in train.overrides
+    for name in ("select_vitacman", "direction", "direction_extra"):
+        assert f"eval.dataset={own / 'manifest.json'}" in stages[name].overrides
+    with pytest.raises(ValueError, match="own, procedural or both"):
+        chain_overrides(tmp_path, "train", "experiment=table_direction_real",
+                        "demo.train.data=real")

@@ -154,6 +154,28 @@ def test_seed_multirun_is_aggregated(test_split, tmp_path):
     per_run = [r["grasps"]["centroid"]["pairs"]["oracle_vs_normal_only"]["n"] for r in runs]
     assert pooled["n"] == sum(per_run) > 0 and pooled["p_t"] is not None
     assert "| oracle_vs_normal_only |" in (sweep / "aggregate.md").read_text()
+    # vitacman-demo's jobs also hold <job>/direction_extra/: its own aggregate, stress sets too
+    import shutil
+
+    from omegaconf import OmegaConf
+
+    from vitacman.eval.aggregate import AggregateSeeds
+
+    for i in (0, 1):
+        (sweep / str(i) / "direction_extra").mkdir()
+        for name in ("results.json", "per_sample.csv"):
+            shutil.copyfile(sweep / str(i) / name, sweep / str(i) / "direction_extra" / name)
+    AggregateSeeds().on_multirun_end(OmegaConf.create(
+        {"hydra": {"sweep": {"dir": str(sweep)}, "sweeper": {"_target_": "basic"}}}))
+    extra = json.loads((sweep / "aggregate_direction_extra.json").read_text())
+    assert extra["main"]["centroid"]["oracle"] == oracle
+    assert extra["main"]["pooled_pairs"]["oracle_vs_normal_only"]["n"] == pooled["n"]
+    for name, table in extra["stress_sets"].items():
+        stress = [r["stress_sets"][name]["grasps"]["centroid"]["methods"]["oracle"] for r in runs]
+        scored = [m["mean_deg"] for m in stress if m.get("n")]
+        assert table["centroid"]["oracle"]["mean_of_means"] == pytest.approx(np.mean(scored))
+    assert extra["stress_sets"], "the test split has views outside the main table"
+    assert "## Stress set" in (sweep / "aggregate_direction_extra.md").read_text()
 
 
 def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):

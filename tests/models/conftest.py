@@ -92,10 +92,11 @@ def synthetic_view(rng: np.random.Generator, sample_id: str, split: str, n: int 
 
 
 def write_synthetic_dataset(root: Path, n_train: int = 16, n_val: int = 4, n: int = 600,
-                            seed: int = 0) -> Path:
-    """A one-shard dataset with a manifest under `root`; returns the manifest path."""
+                            seed: int = 0, prefix: str = "obj") -> Path:
+    """A one-shard dataset with a manifest under `root` (objects `<prefix>_<i>`); returns the
+    manifest path."""
     rng = np.random.default_rng(seed)
-    views = [synthetic_view(rng, f"obj_{i:03d}/v000", "train" if i < n_train else "val", n)
+    views = [synthetic_view(rng, f"{prefix}_{i:03d}/v000", "train" if i < n_train else "val", n)
              for i in range(n_train + n_val)]
     with ShardWriter(root / "shards" / "shard_0000.h5", compression=None) as writer:
         for v in views:

@@ -139,6 +139,24 @@ def test_a_net_trained_on_part_windows_records_its_margin(synthetic_dataset, tmp
         run_training(compose("train", base + ["datamodule.crop_margin=0.1"]))
 
 
+def test_a_net_trains_on_the_union_of_two_datasets(synthetic_dataset, tmp_path):
+    """datamodule.more_datasets: the trainings of demo.train.data=both (real and procedural
+    views together) run through the entry point's config and count both datasets' views."""
+    from hydra.utils import instantiate
+    from tests.models.conftest import write_synthetic_dataset
+
+    other = tmp_path / "other"
+    write_synthetic_dataset(other, n_train=4, n_val=2, seed=3, prefix="proc")
+    cfg = compose("train", train_overrides(synthetic_dataset, tmp_path / "run", epochs=1)
+                  + [f"datamodule.more_datasets=[{other}]"])
+    dm = instantiate(cfg.datamodule)
+    alone = FlowDataModule(synthetic_dataset, num_points=cfg.datamodule.num_points)
+    dm.setup()
+    alone.setup()
+    assert len(dm.train_set) == len(alone.train_set) + 2 * 4
+    assert run_training(cfg).best.is_file()
+
+
 def test_a_checkpoint_of_another_model_is_refused(trained, synthetic_dataset, tmp_path):
     _, result = trained
     cfg = compose("train", train_overrides(synthetic_dataset, tmp_path, model="flowbot3d")

@@ -27,7 +27,9 @@ datasets read by the main process, where decompressing the shards every epoch co
 a training step).
 
 `FlowDataModule` serves the manifest's train and val splits (the split config divides the
-training categories' objects 8:2; the test categories stay held out) and stacks the clouds.
+training categories' objects 8:2; the test categories stay held out) and stacks the clouds;
+with `more_datasets`, those of the union of `dataset` and those roots (e.g. real and procedural
+objects together).
 It also sets the process's CPU layout for training: `num_workers` loader processes and, when
 `torch_threads` is given, torch's intra-op threads (`torch.set_num_threads`, in `setup`): on 2
 cores loaded by other processes one thread trains the 1024-point smoke net 4-16x faster than
@@ -38,7 +40,8 @@ threads are 1.3x faster).
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections import Counter
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import lightning.pytorch as pl
@@ -72,7 +75,10 @@ def rotation_y(angle: float) -> np.ndarray:
 
 
 class FlowPartDataset(Dataset):
-    def __init__(self, manifest: str | os.PathLike, split: str, num_points: int,
+    """(view, part) samples of one split of a manifest (or of the union of a list of them)."""
+
+    def __init__(self, manifest: str | os.PathLike | Sequence[str | os.PathLike], split: str,
+                 num_points: int,
                  min_part_points: int = 50, seed: int = 0, augment: Mapping | None = None,
                  cache_views: bool = False, crop_margin: float | None = None):
         self.views = ViewDataset(manifest, fields=FIELDS, split=split)
@@ -157,17 +163,22 @@ class FlowDataModule(pl.LightningDataModule):
                  num_workers: int = 0, min_part_points: int = 50, seed: int = 0,
                  augment: Mapping | None = None, train_split: str = "train",
                  val_split: str = "val", cache_views: bool = False,
-                 torch_threads: int | None = None, crop_margin: float | None = None):
+                 torch_threads: int | None = None, crop_margin: float | None = None,
+                 more_datasets: Sequence[str | os.PathLike] = ()):
         super().__init__()
-        self.manifest_path = find_manifest(dataset)
-        manifest = read_manifest(self.manifest_path)  # ValueError on a wrong format version
-        if manifest.get("kind") != "manifest":
-            raise ValueError(f"{self.manifest_path}: a shard summary, not a dataset manifest")
-        counts = manifest["counts"]["by_split"]
+        roots = [dataset, *(more_datasets or ())]
+        self.manifest_paths = [find_manifest(root) for root in roots]
+        counts: Counter = Counter()
+        for path in self.manifest_paths:
+            manifest = read_manifest(path)  # ValueError on a wrong format version
+            if manifest.get("kind") != "manifest":
+                raise ValueError(f"{path}: a shard summary, not a dataset manifest")
+            counts.update(manifest["counts"]["by_split"])
+        self.name = " + ".join(str(p.parent) for p in self.manifest_paths)
         for split in (train_split, val_split):
             if not counts.get(split):
-                raise ValueError(f"dataset {self.manifest_path.parent} has no {split!r} samples "
-                                 f"(counts by split: {counts})")
+                raise ValueError(f"dataset {self.name} has no {split!r} samples "
+                                 f"(counts by split: {dict(counts)})")
         self.num_points, self.batch_size, self.num_workers = num_points, batch_size, num_workers
         self.min_part_points, self.seed, self.cache_views = min_part_points, seed, cache_views
         self.torch_threads = torch_threads
@@ -183,16 +194,17 @@ class FlowDataModule(pl.LightningDataModule):
         if self.train_set is not None:
             return
         train, val = self.splits
-        self.train_set = FlowPartDataset(self.manifest_path, train, self.num_points,
+        source = self.manifest_paths[0] if len(self.manifest_paths) == 1 else self.manifest_paths
+        self.train_set = FlowPartDataset(source, train, self.num_points,
                                          self.min_part_points, self.seed, self.augment,
                                          self.cache_views, self.crop_margin)
-        self.val_set = FlowPartDataset(self.manifest_path, val, self.num_points,
+        self.val_set = FlowPartDataset(source, val, self.num_points,
                                        self.min_part_points, self.seed + 1,
                                        cache_views=self.cache_views,
                                        crop_margin=self.crop_margin)
         for name, ds in ((train, self.train_set), (val, self.val_set)):
             if len(ds) == 0:
-                raise ValueError(f"{self.manifest_path.parent}: no {name!r} view has a movable "
+                raise ValueError(f"{self.name}: no {name!r} view has a movable "
                                  f"part with >= {self.min_part_points} points")
 
     def _loader(self, ds: Dataset, shuffle: bool) -> DataLoader:

@@ -16,6 +16,7 @@ shard under its final name is always complete.
 from __future__ import annotations
 
 import os
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -182,9 +183,11 @@ def read_shard(path: str | os.PathLike) -> list[str]:
 class ViewDataset(Dataset):
     """Map-style dataset over the samples of many shards: index -> view dict (numpy arrays).
 
-    `source` is a manifest JSON path (shard paths relative to its folder) or a sequence of
-    shard paths (their indexes are read once here). `fields` limits the arrays read; `split`
-    keeps only that split, `categories` (a sequence) only those object categories.
+    `source` is a manifest JSON path (shard paths relative to its folder), a sequence of
+    manifests (the union of their datasets, in that order; a sample id in two of them is an
+    error) or a sequence of shard paths (their indexes are read once here). `fields` limits
+    the arrays read; `split` keeps only that split, `categories` (a sequence) only those object
+    categories.
     `entries[i]` holds the string fields of sample i without reading it.
     Shard files are opened lazily by the process that reads them and never reused across a
     fork or pickled, so DataLoader workers (fork or spawn) and DDP ranks with a
@@ -199,6 +202,8 @@ class ViewDataset(Dataset):
             if Path(source).suffix != ".json":
                 raise ValueError(f"{source}: pass a manifest .json or a list of shard paths")
             shards, sizes, entries = _from_manifest(Path(source))
+        elif source and all(Path(p).suffix == ".json" for p in source):
+            shards, sizes, entries = _from_manifests([Path(p) for p in source])
         else:
             shards, sizes, entries = _from_shards([Path(p) for p in source])
         # (shard, index in shard) of every sample, in global order
@@ -252,6 +257,19 @@ def _from_shards(paths: list[Path]) -> tuple[list[Path], list[int], list[dict]]:
             entries += reader.entries()
             sizes.append(len(reader))
     return paths, sizes, entries
+
+
+def _from_manifests(paths: list[Path]) -> tuple[list[Path], list[int], list[dict]]:
+    """The same for the union of several manifests' datasets."""
+    shards, sizes, entries = [], [], []
+    for path in paths:
+        more = _from_manifest(path)
+        shards, sizes, entries = shards + more[0], sizes + more[1], entries + more[2]
+    repeated = sorted(i for i, n in Counter(e["sample_id"] for e in entries).items() if n > 1)
+    if repeated:
+        raise ValueError(f"sample ids {repeated[:3]} are in more than one of "
+                         f"{[str(p) for p in paths]}")
+    return shards, sizes, entries
 
 
 def _from_manifest(path: Path) -> tuple[list[Path], list[int], list[dict]]:

@@ -4,6 +4,8 @@ Stages (folders under `demo.root`, each a cached `Stage`):
   assets                 procedural objects of the eight categories (paper split by category),
                          or real PartNet-Mobility objects (`demo.assets.source`)
   dataset                rendered views (training categories train/val, held-out test)
+  procedural_assets,     where `demo.train.data` is procedural or both: procedural objects
+  procedural_dataset     (`demo.procedural`) rendered for the trainings only
   train_<model>          the flow net, the no-normal ablation and FlowBot3D (CSV-logged);
                          with `demo.train.nets` > 1 also train_<model>_<i>, more nets of each
                          (their own training seeds), whose flows each method averages
@@ -56,6 +58,7 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
                *_listed(demo["dataset"]["overrides"])),
               ("manifest.json",), after=("assets",), title="Rendered dataset"),
     ]
+    train_data, train_after = training_data(demo, seed, root, stages)
     checkpoints = {}
     for model in demo["train"]["models"]:
         if model not in METHOD_OF_MODEL:
@@ -72,11 +75,11 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
                 name, "train",
                 (f"seed={seed + ENSEMBLE_SEED_STEP * net}",
                  f"experiment={demo['train']['experiment']}", f"model={model}",
-                 f"datamodule.dataset={dataset}",
+                 *train_data,
                  f"datamodule.num_points={demo['train']['num_points']}", "logger=csv",
                  *_listed(demo["train"]["overrides"]),
                  *_listed((demo["train"].get("model_overrides") or {}).get(model, []))),
-                ("checkpoints/best.ckpt",), after=("dataset",),
+                ("checkpoints/best.ckpt",), after=train_after,
                 title=f"Training: {model}" + (f", net {net + 1} of {nets}" if nets > 1 else "")))
             paths.append(root / name / "checkpoints" / "best.ckpt")
         checkpoints[METHOD_OF_MODEL[model]] = (str(paths[0]) if nets == 1
@@ -124,6 +127,40 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
                              ("assets", *trained, *studies))
     return stages + partnet_stages(demo, seed, [*method_overrides, *chosen],
                                    (*trained, *studies))
+
+
+def training_data(demo: Mapping, seed: int, root: Path, stages: list[Stage]
+                  ) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The trainings' dataset overrides and the stages they wait for, by `demo.train.data`:
+    `own` (the chain's dataset), `procedural` (only the procedural objects of
+    `demo.procedural`, rendered in stages procedural_assets and procedural_dataset, appended to
+    `stages`) or `both` (the chain's dataset and those together). Selection and scoring stay on
+    the chain's own dataset."""
+    data = demo["train"].get("data", "own")
+    if data not in ("own", "procedural", "both"):
+        raise ValueError(f"demo.train.data must be own, procedural or both, got {data!r}")
+    own = root / "dataset"
+    if data == "own":
+        return (f"datamodule.dataset={own}",), ("dataset",)
+    procedural = demo["procedural"]
+    assets = root / "procedural_assets"
+    stages += [
+        Stage("procedural_assets", "assets",
+              (f"seed={seed}", f"assets.per_category={procedural['per_category']}",
+               f"assets.output_dir={assets}", *_listed(procedural.get("overrides"))),
+              ("index.json",), title="Procedural objects for the trainings"),
+        Stage("procedural_dataset", "build",
+              (f"seed={seed}", f"assets.index={assets / 'index.json'}",
+               f"dataset.root={root / 'procedural_dataset'}",
+               *_listed(procedural.get("dataset_overrides"))),
+              ("manifest.json",), after=("procedural_assets",),
+              title="Rendered procedural dataset for the trainings"),
+    ]
+    if data == "procedural":
+        return (f"datamodule.dataset={root / 'procedural_dataset'}",), ("procedural_dataset",)
+    return ((f"datamodule.dataset={own}",
+             f"datamodule.more_datasets=[{root / 'procedural_dataset'}]"),
+            ("dataset", "procedural_dataset"))
 
 
 def assets_stage(assets: Mapping, seed: int, root: Path) -> Stage:

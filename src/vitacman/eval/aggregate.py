@@ -22,12 +22,15 @@ from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.eval.stats import paired_test
 
 
-def aggregate_runs(result_files: list[Path]) -> dict:
-    """{grasp: {method: {runs, mean_of_means, std_of_means, min, max}}} over results.json files."""
+def aggregate_runs(result_files: list[Path], stress_set: str | None = None) -> dict:
+    """{grasp: {method: {runs, mean_of_means, std_of_means, min, max}}} over results.json files,
+    of their main table (or of one stress set's table)."""
     per: dict[str, dict[str, list[float]]] = {}
     for path in result_files:
         results = json.loads(Path(path).read_text())
-        for grasp, res in results["grasps"].items():
+        grasps = (results["grasps"] if stress_set is None
+                  else results["stress_sets"].get(stress_set, {}).get("grasps", {}))
+        for grasp, res in grasps.items():
             for name, summary in res["methods"].items():
                 if summary.get("n"):
                     per.setdefault(grasp, {}).setdefault(name, []).append(summary["mean_deg"])
@@ -135,12 +138,32 @@ class AggregateSeeds(Callback):
             for label, out in merge_runs([f.parent for f in files], sweep).items():
                 print(f"merged the rollout shards of {label or 'the sweep'} into {out}")
             return
-        agg = aggregate_runs(files)
-        reference = json.loads(files[0].read_text()).get("reference")
-        csvs = [f.parent / "per_sample.csv" for f in files
-                if (f.parent / "per_sample.csv").is_file()]
-        if reference and len(csvs) == len(files):
-            agg["pooled_pairs"] = pooled_pairs(csvs, reference)
-        write_json_atomic(sweep / "aggregate.json", agg)
-        write_bytes_atomic(sweep / "aggregate.md", aggregate_markdown(agg).encode())
-        print(f"aggregated {len(files)} runs into {sweep / 'aggregate.md'}")
+        write_aggregate(files, sweep, "aggregate")
+        # vitacman-demo's further direction tables (e.g. direction_extra), copied by its jobs
+        # into <job>/<stage>/: an aggregate of their own, main table and stress sets
+        for stage in sorted({f.parent.name for f in sweep.glob("*/*/results.json")}):
+            write_aggregate(sorted(sweep.glob(f"*/{stage}/results.json")), sweep,
+                            f"aggregate_{stage}", stress_sets=True)
+
+
+def write_aggregate(files: list[Path], out_dir: Path, stem: str, stress_sets: bool = False
+                    ) -> None:
+    """`<stem>.json` / `<stem>.md` in `out_dir`: the runs' main table over seeds with pooled
+    paired tests (where every run has its per_sample.csv) and, with `stress_sets`, the table
+    of every stress set that has samples."""
+    agg = aggregate_runs(files)
+    reference = json.loads(files[0].read_text()).get("reference")
+    csvs = [f.parent / "per_sample.csv" for f in files if (f.parent / "per_sample.csv").is_file()]
+    if reference and len(csvs) == len(files):
+        agg["pooled_pairs"] = pooled_pairs(csvs, reference)
+    text = aggregate_markdown(agg)
+    if stress_sets:
+        names = json.loads(files[0].read_text()).get("stress_sets", {})
+        sets = {name: aggregate_runs(files, name) for name in names}
+        agg = {"main": agg, "stress_sets": {k: v for k, v in sets.items() if v}}
+        text = "\n".join([f"## Main table\n\n{text}"] + [
+            f"## Stress set {name}\n\n{aggregate_markdown(table)}"
+            for name, table in agg["stress_sets"].items()])
+    write_json_atomic(out_dir / f"{stem}.json", agg)
+    write_bytes_atomic(out_dir / f"{stem}.md", text.encode())
+    print(f"aggregated {len(files)} runs into {out_dir / f'{stem}.md'}")
