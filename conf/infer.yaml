@@ -15,6 +15,10 @@ defaults:
 
 task_name: infer
 seed: 0
+# a finished seed folder of vitacman-demo experiment=table_direction_* (outputs/<task>/seed<N>):
+# the direction method takes that run's nets, training density, passes and the settings chosen
+# on its val split (e.g. the Kabsch k); direction.* keys on the command line still win
+recipe: null
 pipeline:
   min_pair_ratio: 0.8            # a handle pairs with the movable mask covering this much of it
   max_points: 60000              # per-part cloud (grasp and direction), a regular pixel stride

@@ -3,7 +3,8 @@ name: flowbot3d
 flow_source: network
 checkpoint: null          # the trained net: outputs/train/.../best.ckpt (a list: an ensemble)
 model: flowbot3d          # the checkpoint must hold this model
-num_points: 8192          # points per network pass (the training density)
+num_points: null          # points per network pass; null: the density the checkpoint was
+                          # trained at (8192 where it records none)
 seed: ${seed}             # deals the view's points into passes
 passes: 1                 # deals averaged per point (test-time averaging; 1: one deal)
 memoize: false            # keep predictions in memory for later runs in this process (studies)

@@ -165,8 +165,11 @@ def infer(cfg: DictConfig) -> None:
     from vitacman.perception.infer import format_summary, run_from_config
 
     out_dir = Path(HydraConfig.get().runtime.output_dir)
+    # direction.* keys set on the command line win over a recipe's
+    given = [o.split("=", 1)[0].lstrip("+~") for o in HydraConfig.get().overrides.task]
+    keep = {k.removeprefix("direction.") for k in given if k.startswith("direction.")}
     try:
-        result, paths = run_from_config(cfg, out_dir)
+        result, paths = run_from_config(cfg, out_dir, keep)
     except (FileNotFoundError, ValueError) as err:  # CaptureError included: bad input files
         _fail("vitacman-infer", err)
     print(format_summary(result, paths))

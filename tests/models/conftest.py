@@ -25,10 +25,12 @@ TINY_NET = {
 }
 
 
-def save_flownet(path: Path, net_cfg: dict = TINY_NET, seed: int = 0):
+def save_flownet(path: Path, net_cfg: dict = TINY_NET, seed: int = 0,
+                 data: dict | None = None):
     """A flownet of `net_cfg`, initialised from `seed` (the global RNG left as it was) with its
     output layer drawn from N(0, 1) so that it predicts a nonzero flow everywhere, saved where
-    `network_flow` loads it; returns the net."""
+    `network_flow` loads it (with `data`, what it records it was trained on); returns the
+    net."""
     import torch
 
     from vitacman.models.lightning import build_net
@@ -38,7 +40,8 @@ def save_flownet(path: Path, net_cfg: dict = TINY_NET, seed: int = 0):
         torch.manual_seed(seed)
         net = build_net(config)
         torch.nn.init.normal_(net.mlp_out[-1].weight)
-    torch.save({"model": net.state_dict(), "name": "flownet", "config": config}, path)
+    torch.save({"model": net.state_dict(), "name": "flownet", "config": config,
+                **({"data": data} if data else {})}, path)
     return net
 
 

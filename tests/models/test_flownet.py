@@ -112,6 +112,30 @@ def test_memoized_predictions_are_shared_by_predictors_of_one_net(tmp_path):
     assert other_part is not first
 
 
+def test_the_density_defaults_to_the_trained_one_and_another_is_said_in_one_warning(tmp_path):
+    """num_points None: the density the file records (the paper's 8192 where it records none);
+    a density other than the recorded one is used as asked, with one warning line."""
+    import warnings
+
+    from vitacman.models.checkpoints import trained_density
+    from vitacman.models.flow_predictor import PAPER_DENSITY, check_density
+
+    recorded, plain = tmp_path / "recorded.pt", tmp_path / "plain.pt"
+    save_flownet(recorded, data={"num_points": 256})
+    save_flownet(plain)
+    assert trained_density(recorded) == 256 and trained_density(plain) is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning where nothing differs
+        assert check_density(recorded, None) == 256 and check_density(recorded, 256) == 256
+        assert check_density(plain, None) == PAPER_DENSITY and check_density(plain, 64) == 64
+    with pytest.warns(UserWarning, match="trained at 256 points a cloud, fed 1024") as caught:
+        assert check_density(recorded, 1024) == 1024
+    assert len(caught) == 1 and "\n" not in str(caught[0].message)
+    # a run from before the file recorded it: its config.yaml beside the checkpoint says
+    (tmp_path / "config.yaml").write_text("datamodule:\n  num_points: 512\n")
+    assert trained_density(plain) == 512
+
+
 def test_a_net_trained_on_part_windows_sees_only_the_window(tmp_path):
     """With the checkpoint's crop_margin, the predictor feeds the net the window around part k
     only: the points outside get zero flow, those inside what the net predicts on the window."""

@@ -49,6 +49,18 @@ def test_val_loss_well_below_a_zero_prediction(trained, synthetic_dataset):
     assert ours < 0.7 * zero, (ours, zero)
 
 
+def test_checkpoints_record_the_training_density(trained, tmp_path):
+    """Each file carries the density it was trained at, also away from its run's folder."""
+    import shutil
+
+    from vitacman.models.checkpoints import trained_density
+
+    cfg, result = trained
+    for path in (result.best, result.weights):
+        alone = shutil.copy(path, tmp_path / path.name)  # no config.yaml beside it
+        assert trained_density(alone) == cfg.datamodule.num_points == 512, path
+
+
 def test_checkpoints_config_and_logs_are_written(trained):
     cfg, result = trained
     assert result.best.name == "best.ckpt" and result.last.name == "last.ckpt"

@@ -418,3 +418,45 @@ def test_box_prompts_drive_the_pipeline_on_the_sensor_format(capture, tmp_path):
             capture_output=True, text=True, timeout=180)
         assert failed.returncode == 1 and message in failed.stderr, failed.stderr[-500:]
         assert "Traceback" not in failed.stderr
+
+
+def test_a_recipe_folder_gives_its_nets_and_the_settings_chosen_on_val(capture, tiny_demo,
+                                                                       tmp_path):
+    """recipe=<a finished seed folder of vitacman-demo>, moved elsewhere: the direction
+    method takes its checkpoint, training density, passes and the k its val study chose; a
+    direction.* key on the command line wins; the lines say what the recipe set."""
+    import yaml
+
+    from vitacman.perception.recipe import read_recipe
+
+    _, demo = tiny_demo
+    moved = tmp_path / "recipe"
+    for part in ("direction/stage.json", "train_flownet/checkpoints/best.ckpt",
+                 "select_vitacman/optimization_results.yaml",
+                 "select_no_normal/optimization_results.yaml"):
+        (moved / part).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(demo.root / part, moved / part)
+    chosen = yaml.safe_load((moved / "select_vitacman" / "optimization_results.yaml"
+                             ).read_text())["best_params"]["eval.methods.vitacman.estimator.k"]
+    recipe = read_recipe(moved, "vitacman")
+    assert recipe["checkpoint"] == str(moved / "train_flownet" / "checkpoints" / "best.ckpt")
+    assert recipe["num_points"] == 256 and recipe["estimator.k"] == chosen
+    _, paths = capture
+    done = subprocess.run(
+        [str(BIN / "vitacman-infer"), f"recipe={moved}", f"capture.color={paths['color']}",
+         f"capture.depth={paths['depth']}", f"capture.camera={paths['camera']}",
+         f"capture.ground_truth={paths['ground_truth']}", "detector=ground_truth",
+         "direction.passes=2", f"paths.output_dir={tmp_path}"],
+        capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr
+    (line,) = [x for x in done.stdout.splitlines() if x.startswith("recipe:")]
+    assert f"direction.checkpoint={recipe['checkpoint']}" in line
+    assert "direction.num_points=256" in line and f"direction.estimator.k={chosen}" in line
+    assert "passes" not in line  # given on the command line
+    (run_dir,) = (tmp_path / "infer" / "runs").iterdir()
+    source = json.loads((run_dir / "direction.json").read_text())["source"]
+    assert recipe["checkpoint"] in source
+    with pytest.raises(ValueError, match="no direction/stage.json"):
+        read_recipe(tmp_path / "nothing", "vitacman")
+    with pytest.raises(ValueError, match="no learned method 'normal_only'"):
+        read_recipe(moved, "normal_only")

@@ -57,7 +57,7 @@ def build_method(name: str, cfg: Mapping) -> Method:
             raise MethodUnavailable(
                 f"no checkpoint: train its network with vitacman-train and pass "
                 f"eval.methods.{name}.checkpoint=/path/to/last.ckpt")
-        flow = network_flow(cfg["checkpoint"], cfg.get("model"), int(cfg.get("num_points", 8192)),
+        flow = network_flow(cfg["checkpoint"], cfg.get("model"), cfg.get("num_points"),
                             int(cfg.get("seed", 0)), bool(cfg.get("memoize", False)),
                             int(cfg.get("passes", 1)))
     else:

@@ -59,6 +59,24 @@ def read_net_state(path: str | Path) -> tuple[dict | None, dict]:
     raise ValueError(f"{path}: neither a Lightning checkpoint nor a dict with key 'model'")
 
 
+def trained_density(path: str | Path) -> int | None:
+    """The points per cloud the net of a checkpoint or exported weights file was trained at:
+    as the file records it, else as the training run's `config.yaml` beside it says (runs
+    from before the file recorded it), else None (a released checkpoint)."""
+    ckpt = load_checkpoint_file(path)
+    data = (ckpt.get("hyper_parameters", {}).get("data") if "state_dict" in ckpt
+            else ckpt.get("data")) or {}
+    if data.get("num_points"):
+        return int(data["num_points"])
+    run_config = Path(path).parent / "config.yaml"
+    if run_config.is_file():
+        from omegaconf import OmegaConf
+
+        points = OmegaConf.select(OmegaConf.load(run_config), "datamodule.num_points")
+        return int(points) if isinstance(points, int) else None
+    return None
+
+
 def check_state(net: torch.nn.Module, state: dict, path: str | Path, model: str,
                 held: str | None = None) -> None:
     """ValueError naming the file, the model expected (`model`, the one `net` is), the model the

@@ -3,12 +3,33 @@ rollouts and `vitacman-infer` feed their estimators."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from vitacman.geometry.crop import part_window
+
+PAPER_DENSITY = 8192  # points per cloud of the paper's nets (and of the released one)
+
+
+def check_density(path: Path, num_points: int | None) -> int:
+    """The points per network pass for the net of `path`: `num_points`, or where None the
+    density it was trained at (PAPER_DENSITY where the file records none). A density other
+    than the recorded one is used as given, with one warning line."""
+    from vitacman.models.checkpoints import trained_density
+
+    trained = trained_density(path)
+    if num_points is None:
+        return trained or PAPER_DENSITY
+    if trained is not None and int(num_points) != trained:
+        warnings.warn(f"{path}: trained at {trained} points a cloud, fed {num_points} a pass "
+                      f"(num_points={num_points}); its flow is best at its own density "
+                      f"(num_points={trained}, or null to take it from the checkpoint)",
+                      stacklevel=3)
+    return int(num_points)
+
 
 # (checkpoint, its mtime, model, num_points, seed, passes) -> {(sample_id, part, points): flow}: the
 # predictions of `memoize=True` predictors, shared by every predictor of the same net in this
@@ -19,8 +40,13 @@ _LAST: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
 
 
 def network_flow(checkpoint: str | Path | Sequence[str | Path], model: str | None,
-                 num_points: int, seed: int = 0, memoize: bool = False, passes: int = 1):
+                 num_points: int | None, seed: int = 0, memoize: bool = False,
+                 passes: int = 1):
     """The flow a trained checkpoint predicts for part k of a view, on every point.
+
+    `num_points` None: the density the checkpoint records it was trained at (8192, the
+    paper's, where it records none); a number other than the recorded one is used as given,
+    with one warning line saying so.
 
     `checkpoint` a list of checkpoints (nets of one model trained with different seeds): an
     ensemble, each point's flow the mean of the nets' flows, every net fed the same deals.
@@ -57,6 +83,7 @@ def network_flow(checkpoint: str | Path | Sequence[str | Path], model: str | Non
     if passes < 1:
         raise ValueError(f"passes must be at least 1, got {passes}")
     net = load_flow_model(path, expect_name=model)
+    num_points = check_density(path, num_points)
     net_key = (str(path.resolve()), path.stat().st_mtime_ns, model, num_points, seed, passes)
     memo = _MEMO.setdefault(net_key, {}) if memoize else _LAST.setdefault(net_key, {})
 

@@ -55,7 +55,10 @@ def build_net(model: Mapping) -> torch.nn.Module:
 
 class FlowModule(pl.LightningModule):
     def __init__(self, model: Mapping, optim: Mapping | None = None,
-                 metrics: Mapping | None = None, loss: Mapping | None = None):
+                 metrics: Mapping | None = None, loss: Mapping | None = None,
+                 data: Mapping | None = None):
+        """`data`: what the net was trained on ({"num_points": points per cloud}), recorded in
+        its checkpoints; None for nets of older runs."""
         super().__init__()
         self.save_hyperparameters()
         self.model_name = model["name"]
@@ -152,10 +155,12 @@ class FlowModule(pl.LightningModule):
 
 # --- checkpoints ------------------------------------------------------------------------------
 def export_weights(module: FlowModule, path: str | Path) -> Path:
-    """Write {"model": state_dict, "name", "config"}: the released-checkpoint format."""
+    """Write {"model": state_dict, "name", "config", "data"}: the released-checkpoint format
+    (plus what the net was trained on, `data`, where the module records it)."""
     path = Path(path)
     torch.save({"model": module.net.state_dict(), "name": module.model_name,
-                "config": dict(module.hparams["model"])}, path)
+                "config": dict(module.hparams["model"]),
+                "data": dict(module.hparams.get("data") or {})}, path)
     return path
 
 

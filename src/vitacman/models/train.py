@@ -46,11 +46,15 @@ def module_class(kind: str) -> type[pl.LightningModule]:
 
 def build_module(cfg: DictConfig) -> pl.LightningModule:
     """The LightningModule of `cfg.model`: `name`, `kind`, `net` and its optional
-    `optim`, `metrics`, `loss` sections as plain dicts (checkpoints hold no OmegaConf)."""
+    `optim`, `metrics`, `loss` sections as plain dicts (checkpoints hold no OmegaConf); a flow
+    net's also records its training data's `num_points`."""
     model = OmegaConf.to_container(cfg.model, resolve=True)
-    return module_class(model.get("kind", "vitacman"))(
+    kind = model.get("kind", "vitacman")
+    # a flow net records the density it trains at (what network_flow checks a run against)
+    data = {} if kind == "detector" else {"data": {"num_points": int(cfg.datamodule.num_points)}}
+    return module_class(kind)(
         model={k: model[k] for k in ("name", "kind", "net")}, optim=model.get("optim"),
-        metrics=model.get("metrics"), loss=model.get("loss"))
+        metrics=model.get("metrics"), loss=model.get("loss"), **data)
 
 
 def resolved(cfg: DictConfig) -> DictConfig:

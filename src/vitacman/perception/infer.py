@@ -7,7 +7,7 @@ here down to those two.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -20,11 +20,16 @@ from vitacman.perception.pipeline import (
     make_direction_stage,
     run_pipeline,
 )
+from vitacman.perception.recipe import apply_recipe, read_recipe
 
 
-def run_from_config(cfg, out_dir: str | Path) -> tuple[InferenceResult, dict[str, Path]]:
+def run_from_config(cfg, out_dir: str | Path, keep: Collection[str] = ()
+                    ) -> tuple[InferenceResult, dict[str, Path]]:
     """vitacman-infer: the composed `infer` config -> result and written files. Every stage
-    is built before the capture is processed, so a bad setting fails fast."""
+    is built before the capture is processed, so a bad setting fails fast. With `recipe`
+    (a finished table_direction_* seed folder) the direction method takes that run's nets
+    and the settings chosen on val, except the `direction` keys in `keep` (given on the
+    command line)."""
     from omegaconf import OmegaConf
 
     from vitacman.capture import CaptureError, frame_from_config
@@ -41,6 +46,10 @@ def run_from_config(cfg, out_dir: str | Path) -> tuple[InferenceResult, dict[str
     plain = {key: OmegaConf.to_container(cfg[key], resolve=True)
              for key in ("capture", "detector", "mask", "direction", "pipeline", "gripper")
              if cfg.get(key) is not None}
+    applied = []
+    if cfg.get("recipe"):
+        recipe = read_recipe(cfg.recipe, plain["direction"].get("name", "vitacman"))
+        plain["direction"], applied = apply_recipe(plain["direction"], recipe, keep)
     capture = plain["capture"]
     truth = read_ground_truth(capture["ground_truth"]) if capture.get("ground_truth") else None
     gripper_cfg = plain.get("gripper") or OmegaConf.to_container(
@@ -58,14 +67,15 @@ def run_from_config(cfg, out_dir: str | Path) -> tuple[InferenceResult, dict[str
                            f"colour image {frame.depth.shape[1]}x{frame.depth.shape[0]}")
     result = run_pipeline(frame, detector, masker, stage, gripper, home, grasp_settings,
                           settings)
-    result.mask_stage = mask_stage
+    result.mask_stage, result.recipe = mask_stage, applied
     return result, write_outputs(result, out_dir, gripper, settings)
 
 
 def format_summary(result: InferenceResult, paths: Mapping[str, Path]) -> str:
     """A few printable lines: per pair the grasp and direction, or why not."""
-    lines = [f"{len(result.detections)} detections, {len(result.parts)} parts "
-             f"(masks: {result.mask_stage}; direction: {result.direction_source})"]
+    lines = [f"recipe: direction.{', direction.'.join(result.recipe)}"] if result.recipe else []
+    lines += [f"{len(result.detections)} detections, {len(result.parts)} parts "
+              f"(masks: {result.mask_stage}; direction: {result.direction_source})"]
     for i, part in enumerate(result.parts):
         g = (f"grasp width {1000 * part.grasp.width:.1f} mm" if part.grasp is not None
              else f"no grasp ({part.grasp_reason})")

@@ -98,6 +98,7 @@ class InferenceResult:
     mask_stage: str = ""
     direction_source: str = ""
     estimator: str = ""
+    recipe: list[str] = field(default_factory=list)  # direction.key=value a recipe set
 
 
 # -------------------------------------------------------------------------------- per part
@@ -272,7 +273,7 @@ def make_direction_stage(cfg: Mapping, ground_truth=None, flow_delta: float = 0.
                               f"(direction.checkpoint=.../best.ckpt)")
     from vitacman.models.flow_predictor import network_flow
 
-    predict = network_flow(cfg["checkpoint"], cfg.get("model"), int(cfg.get("num_points", 8192)),
+    predict = network_flow(cfg["checkpoint"], cfg.get("model"), cfg.get("num_points"),
                            int(cfg.get("seed", 0)), passes=int(cfg.get("passes", 1)))
 
     def net_flow(cloud: PartCloud, pair: PartPair) -> np.ndarray:
