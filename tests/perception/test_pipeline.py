@@ -165,7 +165,7 @@ def test_cli_writes_every_output(capture, tmp_path):
     (run_dir,) = (tmp_path / "infer" / "runs").iterdir()
     expected = {"color.png", "depth.png", "depth_refined.png", "normals.png", "overlay.png",
                 "scene.ply", "scene.html", "pairs.json", "grasp_info.json", "direction.json",
-                "masks/pair_00_movable.png", "masks/pair_00_holdable.png"}
+                "timings.json", "masks/pair_00_movable.png", "masks/pair_00_holdable.png"}
     written = {str(p.relative_to(run_dir)) for p in run_dir.rglob("*") if p.is_file()}
     assert expected <= written, expected - written
     assert not [p for p in written if p.endswith(".tmp")]
@@ -191,6 +191,14 @@ def test_cli_writes_every_output(capture, tmp_path):
     assert faces == 36 + 16  # one gripper (3 boxes of 12 triangles) and one arrow
     assert vertices > 1000
     assert "part 0: grasp width" in done.stdout
+    timings = json.loads((run_dir / "timings.json").read_text())
+    stages = ["capture", "refine", "detect", "masks", "pairing", "grasp", "flow", "estimator",
+              "outputs"]
+    assert list(timings["seconds"]) == stages and timings["parts"] == 1
+    assert all(s >= 0 for s in timings["seconds"].values()) and timings["seconds"]["capture"] > 0
+    assert timings["total"] == pytest.approx(sum(timings["seconds"].values()))
+    for stage in stages:  # the table at the end of the run
+        assert f"| {stage} | " in done.stdout
     page = (run_dir / "scene.html").read_text()
     assert "<script src=" not in page and "plotly" in page.lower()  # inlined: opens offline
     for trace in ("scene", "pair 0 movable", "pair 0 holdable", "pair 0 gripper",

@@ -7,6 +7,7 @@ camera matrix K of the distorted one (only the distortion is removed).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import cv2
@@ -260,6 +261,7 @@ class RGBDFrame:
     normals_valid: np.ndarray
     sensor_depth: np.ndarray | None = None
     refinement: RefinedDepth | None = None
+    refine_seconds: float = 0.0  # wall time of the depth refiner (the no-op one without)
 
 
 NORMAL_GRIDS = ("depth", "color")
@@ -348,7 +350,9 @@ def process_capture(raw: RawCapture, edge_threshold: float | None = 0.03,
     if not registered.any():
         raise CaptureError(f"{raw.paths['depth']}: no depth pixel lands in the colour image "
                            f"(check the D2C transform in {raw.paths['camera']})")
+    start = time.perf_counter()
     refined = (refiner or NoRefiner())(rgb, registered)
+    refine_seconds = time.perf_counter() - start
     if normal_grid == "depth":
         normals, valid = depth_grid_normals(depth, cam, source, normal_edge_threshold,
                                             normal_window, edge_threshold)
@@ -358,7 +362,7 @@ def process_capture(raw: RawCapture, edge_threshold: float | None = 0.03,
         normals, valid = normals_from_depth(refined.depth.astype(np.float64), cam.color.K,
                                             normal_edge_threshold)
     return RGBDFrame(rgb, refined.depth, cam.color, normals.astype(np.float32), valid,
-                     sensor_depth=registered, refinement=refined)
+                     sensor_depth=registered, refinement=refined, refine_seconds=refine_seconds)
 
 
 def frame_from_config(cfg) -> RGBDFrame:

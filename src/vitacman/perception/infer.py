@@ -7,11 +7,13 @@ here down to those two.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Collection, Mapping
 from pathlib import Path
 
 import numpy as np
 
+from vitacman.data._atomic import write_json_atomic
 from vitacman.perception.outputs import write_outputs
 from vitacman.perception.pipeline import (
     InferenceResult,
@@ -60,7 +62,9 @@ def run_from_config(cfg, out_dir: str | Path, keep: Collection[str] = ()
     stage = make_direction_stage(plain["direction"], truth, settings.ground_truth_flow_delta)
     detector = make_detector(plain["detector"], truth, capture["camera"])
 
+    start = time.perf_counter()
     frame = frame_from_config(capture)
+    capture_seconds = time.perf_counter() - start
     if truth is not None and truth.movable_ids.shape != frame.depth.shape:
         raise CaptureError(f"{capture['ground_truth']}: part-id images are "
                            f"{truth.movable_ids.shape[1]}x{truth.movable_ids.shape[0]}, the "
@@ -68,7 +72,15 @@ def run_from_config(cfg, out_dir: str | Path, keep: Collection[str] = ()
     result = run_pipeline(frame, detector, masker, stage, gripper, home, grasp_settings,
                           settings)
     result.mask_stage, result.recipe = mask_stage, applied
-    return result, write_outputs(result, out_dir, gripper, settings)
+    result.seconds = {"capture": capture_seconds - frame.refine_seconds,
+                      "refine": frame.refine_seconds, **result.seconds}
+    start = time.perf_counter()
+    paths = write_outputs(result, out_dir, gripper, settings)
+    result.seconds["outputs"] = time.perf_counter() - start
+    paths["timings"] = write_json_atomic(Path(out_dir) / "timings.json", {
+        "seconds": result.seconds, "total": sum(result.seconds.values()),
+        "parts": len(result.parts)})
+    return result, paths
 
 
 def format_summary(result: InferenceResult, paths: Mapping[str, Path]) -> str:
@@ -84,5 +96,11 @@ def format_summary(result: InferenceResult, paths: Mapping[str, Path]) -> str:
         lines.append(f"  part {i}: {g}; {d}")
     for i, why in result.pairing.unpaired_holdables:
         lines.append(f"  handle {i} unpaired: {why}")
+    total = sum(result.seconds.values())
+    if total:
+        lines += ["", "| stage | seconds | share |", "|---|---:|---:|"]
+        lines += [f"| {name} | {s:.3f} | {100 * s / total:.0f} % |"
+                  for name, s in result.seconds.items()]
+        lines.append(f"| total | {total:.3f} | |")
     lines.append(f"outputs in {Path(paths['overlay']).parent}")
     return "\n".join(lines)

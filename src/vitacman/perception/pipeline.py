@@ -15,7 +15,9 @@ part's centroid (the JSON says which); a part without a direction gets null and 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -99,6 +101,24 @@ class InferenceResult:
     direction_source: str = ""
     estimator: str = ""
     recipe: list[str] = field(default_factory=list)  # direction.key=value a recipe set
+    # wall seconds of each stage (capture, refine, detect, masks, pairing, grasp, flow,
+    # estimator, outputs; per-part stages summed over the parts)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+class Clock:
+    """`with clock(name):` adds the block's wall seconds to `seconds[name]`."""
+
+    def __init__(self, seconds: dict[str, float]):
+        self.seconds = seconds
+
+    @contextmanager
+    def __call__(self, name: str):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
 
 
 # -------------------------------------------------------------------------------- per part
@@ -135,7 +155,8 @@ def _grasp(cloud: PartCloud, gripper, home, settings) -> tuple[GraspResult | Non
 
 
 def _direction(cloud: PartCloud, pair: PartPair, grasp: GraspResult | None,
-               stage: DirectionStage) -> tuple[np.ndarray | None, str, np.ndarray, str, dict]:
+               stage: DirectionStage, clock: Clock
+               ) -> tuple[np.ndarray | None, str, np.ndarray, str, dict]:
     if grasp is not None:
         point, source = grasp.grasp_point, "grasp point"
     elif cloud.holdable.any():
@@ -143,9 +164,11 @@ def _direction(cloud: PartCloud, pair: PartPair, grasp: GraspResult | None,
     else:
         point, source = cloud.points[cloud.movable].mean(0), "movable centroid (no handle)"
     try:
-        flow = None if stage.flow is None else stage.flow(cloud, pair)
-        direction, info = stage.estimator.estimate(cloud.points, cloud.normals, cloud.movable,
-                                                   flow, point)
+        with clock("flow"):
+            flow = None if stage.flow is None else stage.flow(cloud, pair)
+        with clock("estimator"):
+            direction, info = stage.estimator.estimate(cloud.points, cloud.normals,
+                                                       cloud.movable, flow, point)
     except ValueError as err:
         return None, str(err), point, source, {}
     info = {k: v for k, v in info.items() if k in ("kappa", "n_points", "n_valid", "n_samples")}
@@ -164,27 +187,35 @@ def run_pipeline(frame: RGBDFrame, detector, masker, direction: DirectionStage,
     with masks (`vitacman.perception.masks`)."""
     settings = settings or PipelineSettings()
     gripper = gripper or GripperModel()
-    detections = detector.predict(frame.rgb)
+    seconds = dict.fromkeys(("detect", "masks", "pairing", "grasp", "flow", "estimator"), 0.0)
+    clock = Clock(seconds)
+    with clock("detect"):
+        detections = detector.predict(frame.rgb)
     if tuple(detections.image_size) != frame.depth.shape:
         raise ValueError(f"the detector returned detections for an image of size "
                          f"{tuple(detections.image_size)}, the frame is {frame.depth.shape}")
-    detections = masker(frame.rgb, frame.depth, detections)
-    pairing = pair_parts(detections, settings.min_pair_ratio)
-    points_image, _ = unproject_depth(frame.depth.astype(np.float64), frame.intrinsics.K)
+    with clock("masks"):
+        detections = masker(frame.rgb, frame.depth, detections)
+    with clock("pairing"):
+        pairing = pair_parts(detections, settings.min_pair_ratio)
+        points_image, _ = unproject_depth(frame.depth.astype(np.float64), frame.intrinsics.K)
     reach = gripper.finger_length + gripper.palm_depth + gripper.max_opening
     parts = []
     for pair in pairing.pairs:  # one grasp search and one estimate per part
-        cloud = part_cloud(frame, points_image, pair, reach, settings.max_points)
+        with clock("grasp"):
+            cloud = part_cloud(frame, points_image, pair, reach, settings.max_points)
         if cloud is None:
             why = "no pixel of the part's mask has a depth and a normal"
             parts.append(PartResult(pair, None, why, None, why))
             continue
-        grasp, grasp_reason = _grasp(cloud, gripper, home_orientation, grasp_settings)
-        d, d_reason, point, source, info = _direction(cloud, pair, grasp, direction)
+        with clock("grasp"):
+            grasp, grasp_reason = _grasp(cloud, gripper, home_orientation, grasp_settings)
+        d, d_reason, point, source, info = _direction(cloud, pair, grasp, direction, clock)
         parts.append(PartResult(pair, grasp, grasp_reason, d, d_reason, point, source, info,
                                 len(cloud.points)))
     return InferenceResult(frame, detections, pairing, parts, direction_source=direction.source,
-                           estimator=direction.estimator.name)
+                           estimator=direction.estimator.name, seconds=seconds)
+
 
 
 # ----------------------------------------------------------------------------------- config
