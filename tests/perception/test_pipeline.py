@@ -165,7 +165,10 @@ def test_cli_writes_every_output(capture, tmp_path):
     (run_dir,) = (tmp_path / "infer" / "runs").iterdir()
     expected = {"color.png", "depth.png", "depth_refined.png", "normals.png", "overlay.png",
                 "scene.ply", "scene.html", "pairs.json", "grasp_info.json", "direction.json",
-                "timings.json", "masks/pair_00_movable.png", "masks/pair_00_holdable.png"}
+                "timings.json", "masks/pair_00_movable.png", "masks/pair_00_holdable.png",
+                "official/holdable_bbox.json", "official/movable_bbox.json",
+                "official/grasp_info.json", "official/direction.json",
+                "official/holdable_mask/00000.png", "official/movable_mask/00000.png"}
     written = {str(p.relative_to(run_dir)) for p in run_dir.rglob("*") if p.is_file()}
     assert expected <= written, expected - written
     assert not [p for p in written if p.endswith(".tmp")]
@@ -191,6 +194,26 @@ def test_cli_writes_every_output(capture, tmp_path):
     assert faces == 36 + 16  # one gripper (3 boxes of 12 triangles) and one arrow
     assert vertices > 1000
     assert "part 0: grasp width" in done.stdout
+    # the authors' demo's files: same boxes, masks and direction; their gripper frame
+    from vitacman.perception.gripper import GripperModel
+
+    official = run_dir / "official"
+    pairs = json.loads((run_dir / "pairs.json").read_text())["pairs"]
+    assert json.loads((official / "movable_bbox.json").read_text()) == {
+        "00000": pairs[0]["movable"]["box_xyxy"]}
+    assert json.loads((official / "holdable_bbox.json").read_text()) == {
+        "00000": pairs[0]["holdable"]["box_xyxy"]}
+    assert json.loads((official / "direction.json").read_text()) == {"00000": d["direction"]}
+    np.testing.assert_array_equal(cv2.imread(str(official / "holdable_mask" / "00000.png"), 0),
+                                  cv2.imread(str(run_dir / "masks/pair_00_holdable.png"), 0))
+    theirs = json.loads((official / "grasp_info.json").read_text())["00000"]
+    pose, length = np.asarray(theirs["pose"]), GripperModel().finger_length
+    np.testing.assert_allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3), atol=1e-9)
+    assert np.linalg.det(pose[:3, :3]) == pytest.approx(1.0)
+    np.testing.assert_allclose(pose[:3, 0], T[:3, 2], atol=1e-12)  # x: the approach
+    np.testing.assert_allclose(pose[:3, 1], T[:3, 1], atol=1e-12)  # y: the closing axis
+    np.testing.assert_allclose(pose[:3, 3] + length * pose[:3, 0], T[:3, 3], atol=1e-12)
+    assert theirs["width"] == g["grasp"]["width"] and theirs["depth"] == length
     timings = json.loads((run_dir / "timings.json").read_text())
     stages = ["capture", "refine", "detect", "masks", "pairing", "grasp", "flow", "estimator",
               "outputs"]

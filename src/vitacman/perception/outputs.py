@@ -110,13 +110,62 @@ def _vec(x) -> list | None:
     return None if x is None else [float(v) for v in np.asarray(x).ravel()]
 
 
+def official_pose(T_cam_gripper: np.ndarray, finger_length: float) -> np.ndarray:
+    """Our gripper pose (z approach, y closing, origin midway between the fingertips) as the
+    authors' demo writes it: x the approach, y the closing axis, z = x cross y, origin a finger
+    length back from the fingertips along the approach."""
+    T = np.asarray(T_cam_gripper, np.float64)
+    x, y = T[:3, 2], T[:3, 1]
+    pose = np.eye(4)
+    pose[:3, :3] = np.stack([x, y, np.cross(x, y)], axis=1)
+    pose[:3, 3] = T[:3, 3] - finger_length * x
+    return pose
+
+
+def write_official_outputs(result: InferenceResult, out_dir: Path, gripper: GripperModel
+                           ) -> dict[str, Path]:
+    """The authors' demo's files, in its names and formats, into `out_dir`: holdable_bbox.json
+    and movable_bbox.json ({"00000": [x1, y1, x2, y2] | null}, pixels of the undistorted colour
+    image), holdable_mask/ and movable_mask/ (<key>.png, 0/255), grasp_info.json ({key:
+    {"pose" 4x4, "width", "depth"} | null}; their gripper frame, `official_pose`) and
+    direction.json ({key: [x, y, z] | null}), colour camera frame. Keys: our pairs in order,
+    then the handles that paired with no part (movable null), as their pairing lists them."""
+    det = result.detections
+    rows = [(p.pair.holdable_index, p.pair.holdable_mask, p.pair.movable_index,
+             p.pair.movable_mask, p) for p in result.parts]
+    rows += [(i, det.masks[i], None, None, None) for i, _ in result.pairing.unpaired_holdables]
+    for folder in ("holdable_mask", "movable_mask"):
+        for stale in sorted((out_dir / folder).glob("*.png")):  # a rerun's fewer pairs
+            stale.unlink()
+    boxes = {"holdable": {}, "movable": {}}
+    grasps, directions = {}, {}
+    for n, (hold, hold_mask, mov, mov_mask, part) in enumerate(rows):
+        key = f"{n:05d}"
+        for name, index, mask in (("holdable", hold, hold_mask), ("movable", mov, mov_mask)):
+            boxes[name][key] = None if index is None else _vec(det.boxes_xyxy[index])
+            if mask is not None:
+                _png(out_dir / f"{name}_mask" / f"{key}.png", mask.astype(np.uint8) * 255)
+        grasp = part.grasp if part is not None else None
+        grasps[key] = None if grasp is None else {
+            "pose": official_pose(grasp.T_cam_gripper, gripper.finger_length).tolist(),
+            "width": float(grasp.width), "depth": float(gripper.finger_length)}
+        directions[key] = None if part is None else _vec(part.direction)
+    return {"official_holdable_bbox": write_json_atomic(out_dir / "holdable_bbox.json",
+                                                        boxes["holdable"]),
+            "official_movable_bbox": write_json_atomic(out_dir / "movable_bbox.json",
+                                                       boxes["movable"]),
+            "official_grasp_info": write_json_atomic(out_dir / "grasp_info.json", grasps),
+            "official_direction": write_json_atomic(out_dir / "direction.json", directions)}
+
+
 def write_outputs(result: InferenceResult, out_dir: str | Path, gripper: GripperModel,
                   settings: PipelineSettings | None = None) -> dict[str, Path]:
     """Write every output into out_dir; returns {name: path}. Files (all in the colour camera
     frame): color.png, depth.png (registered sensor depth, 16-bit mm), depth_refined.png,
     normals.png, masks/pair_XX_{movable,holdable}.png, pairs.json (boxes, scores, mask files,
     overlaps, unpaired handles), grasp_info.json, direction.json, scene.ply, scene.html (an
-    interactive 3-D view that opens offline), overlay.png.
+    interactive 3-D view that opens offline), overlay.png; and the authors' demo's files in
+    official/ (`write_official_outputs`).
     Mask files of an earlier run into the same folder are removed first, so that the masks on
     disk are those pairs.json lists."""
     settings = settings or PipelineSettings()
@@ -168,6 +217,7 @@ def write_outputs(result: InferenceResult, out_dir: str | Path, gripper: Gripper
     paths["direction"] = write_json_atomic(out / "direction.json", {
         "frame": FRAME, "estimator": result.estimator, "source": result.direction_source,
         "pairs": directions})
+    paths.update(write_official_outputs(result, out / "official", gripper))
     paths["scene"] = _scene_ply(out / "scene.ply", result, gripper, settings)
     paths["scene_html"] = write_scene_html(out / "scene.html", result, gripper,
                                            settings.arrow_length)
