@@ -491,3 +491,26 @@ def test_a_recipe_folder_gives_its_nets_and_the_settings_chosen_on_val(capture, 
         read_recipe(tmp_path / "nothing", "vitacman")
     with pytest.raises(ValueError, match="no learned method 'normal_only'"):
         read_recipe(moved, "normal_only")
+
+
+def test_the_official_detector_runs_through_the_pipeline(capture, tmp_path):
+    """detector=official with its two files (random weights at reduced width, the release's
+    names): the capture goes through detection, masks, pairing and the outputs."""
+    from dataclasses import asdict
+
+    from models.detector.test_official import SMALL, released_files
+
+    from vitacman.perception import run_from_config
+
+    _, backbone, detr = released_files(tmp_path)
+    _, paths = capture
+    arch = ",".join(f"{k}:{v}" for k, v in asdict(SMALL).items())
+    cfg = _compose(paths, "detector=official", f"detector.checkpoint={detr}",
+                   f"detector.backbone_checkpoint={backbone}", f"detector.architecture={{{arch}}}",
+                   "detector.score_threshold=0.0", "mask=region")
+    result, written = run_from_config(cfg, tmp_path / "run")
+    assert len(result.detections.boxes_xyxy) > 0 and written["pairs"].is_file()
+    assert set(result.detections.labels.tolist()) <= {HOLDABLE, MOVABLE}
+    with pytest.raises(ValueError, match="detector.backbone_checkpoint"):
+        run_from_config(_compose(paths, "detector=official", f"detector.checkpoint={detr}"),
+                        tmp_path / "run")

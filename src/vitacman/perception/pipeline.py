@@ -219,9 +219,32 @@ def run_pipeline(frame: RGBDFrame, detector, masker, direction: DirectionStage,
 
 
 # ----------------------------------------------------------------------------------- config
+def official_detector(cfg: Mapping):
+    """detector=official: the authors' two files (`vitacman.models.detector.official`)."""
+    from vitacman.models.detector.official import (
+        OfficialConfig,
+        OfficialPredictor,
+        load_official_detector,
+    )
+
+    files = {key: cfg.get(key) for key in ("checkpoint", "backbone_checkpoint")}
+    if not all(files.values()):
+        raise ValueError("detector=official needs detector.checkpoint=<vitl16_detr.pth> and "
+                         "detector.backbone_checkpoint=<the DINOv3 ViT-L/16 file>")
+    for key, path in files.items():
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"detector.{key}: {path} does not exist")
+    model = load_official_detector(files["checkpoint"], files["backbone_checkpoint"],
+                                   OfficialConfig(**(cfg.get("architecture") or {})))
+    return OfficialPredictor(model, cfg.get("device", "cpu"),
+                             float(cfg.get("score_threshold", 0.1)),
+                             float(cfg.get("nms_iou", 0.8)))
+
+
 def make_detector(cfg: Mapping, ground_truth=None, camera_file=None):
     """The detector of the `detector` config group: learned (a `vitacman-train model=detector`
     checkpoint; with `handle_checkpoint` the two-stage detector, `cascade` its settings),
+    official (the authors' released files),
     prompts (boxes from a file, in the pixels of the colour image of the capture whose camera
     file is `camera_file`) or ground_truth (a synthetic capture's part-id images)."""
     name = cfg.get("name", "learned")
@@ -246,8 +269,11 @@ def make_detector(cfg: Mapping, ground_truth=None, camera_file=None):
                              "(capture.ground_truth=.../ground_truth.json)")
         return GroundTruthDetector(ground_truth.movable_ids, ground_truth.holdable_ids,
                                    int(cfg.get("min_pixels", 1)))
+    if name == "official":
+        return official_detector(cfg)
     if name != "learned":
-        raise ValueError(f"unknown detector {name!r}; known: learned, prompts, ground_truth")
+        raise ValueError(f"unknown detector {name!r}; known: learned, official, prompts, "
+                         "ground_truth")
     if not cfg.get("checkpoint"):
         raise ValueError("no detector checkpoint: pass detector.checkpoint=/path/to/best.ckpt "
                          "(vitacman-train model=detector), detector=prompts with "
