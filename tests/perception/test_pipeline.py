@@ -499,7 +499,6 @@ def test_the_official_detector_runs_through_the_pipeline(capture, tmp_path):
     from dataclasses import asdict
 
     from models.detector.test_official import SMALL, released_files
-
     from vitacman.perception import run_from_config
 
     _, backbone, detr = released_files(tmp_path)
