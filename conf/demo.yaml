@@ -19,6 +19,9 @@ demo:
   root: ${paths.output_dir}/demo/seed${seed}
   force: false                 # true: run every stage again
   quiet: true                  # each stage's own output to <stage>/stage.log (false: console)
+  jobs: 1                      # stages run side by side, each once the stages it reads are
+                               # done (e.g. 2: two trainings at once on 2 cores; each stage's
+                               # process gets cores / jobs threads)
   until: null                  # a stage's name (e.g. select_no_normal): the chain stops after
                                # it and the report shows the stages that ran
   assets:                      # vitacman-assets: the eight categories, paper split

@@ -277,3 +277,39 @@ def test_the_nets_train_on_procedural_objects_or_both_and_are_chosen_and_scored_
     with pytest.raises(ValueError, match="own, procedural or both"):
         chain_overrides(tmp_path, "train", "experiment=table_direction_real",
                         "demo.train.data=real")
+
+
+def test_jobs_run_independent_stages_side_by_side_and_dependents_after(tmp_path, monkeypatch):
+    """demo.jobs=2: two independent stages start together; a stage that reads one starts only
+    once it is done, with the same key as in a chain run one at a time; the thread variables
+    are as they were afterwards; a failure is raised once the running stages end."""
+    import os
+    import time
+
+    from vitacman.demo.pipeline import THREAD_VARIABLES, run_concurrently
+
+    for variable in THREAD_VARIABLES:
+        monkeypatch.delenv(variable, raising=False)
+
+    def assets(name, category, after=()):
+        return Stage(name, "assets", (f"assets.categories=[{category}]", "assets.per_category=1",
+                                      f"assets.output_dir={tmp_path / name}"), ("index.json",),
+                     after=after)
+
+    chain = [assets("doors", "door"), assets("tables", "table"),
+             assets("more_doors", "door", after=("doors",))]
+    logs = []
+    records = run_concurrently(chain, tmp_path, 2, False, lambda line: logs.append(
+        (time.time(), line)), True)
+    assert [r.name for r in records] == ["doors", "tables", "more_doors"]
+    started = {line.split("] ", 1)[1]: t for t, line in logs if line.startswith("[")}
+    doors_done = (tmp_path / "doors" / DONE).stat().st_mtime
+    assert started["tables"] < doors_done <= started["more_doors"] + 1e-3
+    assert records[2].key == stage_key(chain[2], {"doors": records[0].key})
+    assert not any(v in os.environ for v in THREAD_VARIABLES)
+    bad = Stage("bad", "assets", ("assets.categories=[no_such_category]",
+                                  f"assets.output_dir={tmp_path / 'bad'}"), ("index.json",))
+    with pytest.raises(StageFailed, match="no_such_category"):
+        run_concurrently([bad, assets("late", "door", after=("bad",))], tmp_path, 2, False,
+                         lambda line: None, True)
+    assert not (tmp_path / "late").exists()

@@ -26,6 +26,7 @@ then `report.md` / `report.html` in `demo.root`.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -40,6 +41,8 @@ METHOD_OF_MODEL = {"flownet": "vitacman", "flownet_no_normal": "no_normal",
                    "flowbot3d": "flowbot3d"}
 # demo.train.nets > 1: net i of a model trains with seed `seed + ENSEMBLE_SEED_STEP * i`
 ENSEMBLE_SEED_STEP = 1000
+# the thread counts of a stage's process when stages run side by side (demo.jobs > 1)
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _listed(values) -> list[str]:
@@ -259,6 +262,57 @@ class DemoResult:
     seconds: float
 
 
+def run_concurrently(stages: Sequence[Stage], root: Path, jobs: int, force: bool, log,
+                     quiet: bool) -> list[StageRecord]:
+    """Run the chain with up to `jobs` stages at once: a stage starts, in chain order, once
+    every stage it reads (`after`) has finished. Each stage's process gets cores / jobs
+    threads (OMP_NUM_THREADS, unless set), so concurrent stages do not oversubscribe the
+    cores; a stage computes what it computes alone (the trainings run on one thread anyway).
+    The first failure stops new starts; the running stages finish, then it is raised."""
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    names = {s.name for s in stages}
+    keys: dict[str, str] = {}
+    records: dict[str, StageRecord] = {}
+    waiting, running, failure = list(stages), {}, None
+    threads = str(max(1, (os.cpu_count() or 1) // jobs))
+    saved = {v: os.environ.get(v) for v in THREAD_VARIABLES}
+    for variable in THREAD_VARIABLES:
+        os.environ.setdefault(variable, threads)
+    try:
+        with ThreadPoolExecutor(jobs) as pool:
+            while (waiting and failure is None) or running:
+                for stage in list(waiting):
+                    if failure is not None or len(running) >= jobs:
+                        break
+                    if all(a in keys for a in stage.after if a in names):
+                        waiting.remove(stage)
+                        log(f"[{len(stages) - len(waiting)}/{len(stages)}] "
+                            f"{stage.title or stage.name}")
+                        running[pool.submit(run_stage, stage, root, dict(keys), force, log,
+                                            quiet)] = stage
+                if not running:
+                    raise ValueError("demo: no stage can start (their `after` stages are not "
+                                     f"in the chain): {[s.name for s in waiting]}")
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    stage = running.pop(future)
+                    try:
+                        records[stage.name] = future.result()
+                        keys[stage.name] = records[stage.name].key
+                    except Exception as err:  # noqa: BLE001 - raised once the others end
+                        failure = failure or err
+    finally:
+        for variable, value in saved.items():
+            if value is None:
+                os.environ.pop(variable, None)
+            else:
+                os.environ[variable] = value
+    if failure is not None:
+        raise failure
+    return [records[s.name] for s in stages]
+
+
 def run_demo(cfg: DictConfig, log=print) -> DemoResult:
     """Run every stage (reusing finished ones unless `demo.force`), or those up to
     `demo.until`, then write the report of the stages that ran."""
@@ -275,13 +329,19 @@ def run_demo(cfg: DictConfig, log=print) -> DemoResult:
     root = Path(demo["root"])
     root.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    keys: dict[str, str] = {}
-    records = []
-    for i, stage in enumerate(stages, 1):
-        log(f"[{i}/{len(stages)}] {stage.title or stage.name}")
-        record = run_stage(stage, root, keys, force=bool(demo["force"]), log=log,
-                           quiet=bool(demo.get("quiet", False)))
-        keys[stage.name] = record.key
-        records.append(record)
+    force, quiet = bool(demo["force"]), bool(demo.get("quiet", False))
+    jobs = int(demo.get("jobs") or 1)
+    if jobs < 1:
+        raise ValueError(f"demo.jobs must be at least 1, got {jobs}")
+    if jobs == 1:
+        keys: dict[str, str] = {}
+        records = []
+        for i, stage in enumerate(stages, 1):
+            log(f"[{i}/{len(stages)}] {stage.title or stage.name}")
+            record = run_stage(stage, root, keys, force=force, log=log, quiet=quiet)
+            keys[stage.name] = record.key
+            records.append(record)
+    else:
+        records = run_concurrently(stages, root, jobs, force, log, quiet)
     md, html = write_report(root, records, demo, rollout_stage_names(stages))
     return DemoResult(root, records, md, html, time.perf_counter() - start)
