@@ -25,6 +25,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from vitacman.models.detector.box_ops import batched_nms
+from vitacman.models.detector.vit import LayerScale, Mlp, RopeEmbedding, apply_rope
 from vitacman.perception.detections import Detections
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
@@ -62,15 +63,6 @@ class OfficialConfig:
 
 
 # ------------------------------------------------------------------------------- backbone
-class LayerScale(nn.Module):
-    def __init__(self, dim: int):
-        super().__init__()
-        self.gamma = nn.Parameter(torch.ones(dim))
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return x * self.gamma
-
-
 class MaskedBiasLinear(nn.Linear):
     """qkv projection whose bias is multiplied by the persistent `bias_mask` (DINOv3 zeroes
     the key bias this way)."""
@@ -85,42 +77,6 @@ class MaskedBiasLinear(nn.Linear):
         return F.linear(x, self.weight, self.bias * self.bias_mask)
 
 
-class Mlp(nn.Module):
-    def __init__(self, dim: int, hidden: int):
-        super().__init__()
-        self.fc1, self.fc2 = nn.Linear(dim, hidden), nn.Linear(hidden, dim)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.fc2(F.gelu(self.fc1(x)))
-
-
-class RopeEmbedding(nn.Module):
-    """Rotary angles of a patch grid: `periods` (head_dim / 4,) a persistent buffer."""
-
-    def __init__(self, head_dim: int, base: float):
-        super().__init__()
-        n = head_dim // 4
-        self.register_buffer("periods", base ** (2 * torch.arange(n, dtype=torch.float32)
-                                                  / (head_dim // 2)))
-
-    def forward(self, h: int, w: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """(sin, cos) of (h w, head_dim) angles: [theta_y, theta_x] tiled twice, row-major
-        over the grid, each axis normalised to (-1, 1) by its own length."""
-        periods = self.periods.float()
-        u_y = 2 * (torch.arange(h, dtype=torch.float32, device=periods.device) + 0.5) / h - 1
-        u_x = 2 * (torch.arange(w, dtype=torch.float32, device=periods.device) + 0.5) / w - 1
-        ys, xs = torch.meshgrid(u_y, u_x, indexing="ij")
-        coords = torch.stack([ys.flatten(), xs.flatten()], dim=-1)           # (hw, 2)
-        angles = 2 * math.pi * coords[:, :, None] / periods                  # (hw, 2, n)
-        angles = angles.flatten(1).tile(2)                                   # (hw, 4n)
-        return angles.sin(), angles.cos()
-
-
-def rotate_half(x: torch.Tensor) -> torch.Tensor:
-    a, b = x.chunk(2, dim=-1)
-    return torch.cat([-b, a], dim=-1)
-
-
 class Attention(nn.Module):
     def __init__(self, dim: int, heads: int):
         super().__init__()
@@ -131,20 +87,18 @@ class Attention(nn.Module):
                 ) -> torch.Tensor:
         b, n, d = x.shape
         q, k, v = self.qkv(x).view(b, n, 3, self.heads, d // self.heads).permute(2, 0, 3, 1, 4)
-        sin, cos = (t.to(q.dtype) for t in rope)
-        q = torch.cat([q[:, :, :prefix], q[:, :, prefix:] * cos + rotate_half(q[:, :, prefix:])
-                       * sin], dim=2)
-        k = torch.cat([k[:, :, :prefix], k[:, :, prefix:] * cos + rotate_half(k[:, :, prefix:])
-                       * sin], dim=2)
-        out = F.scaled_dot_product_attention(q, k, v)
+        rope = tuple(t.to(q.dtype) for t in rope)
+        out = F.scaled_dot_product_attention(apply_rope(q, rope, prefix),
+                                             apply_rope(k, rope, prefix), v)
         return self.proj(out.transpose(1, 2).reshape(b, n, d))
 
 
 class Block(nn.Module):
     def __init__(self, dim: int, heads: int, mlp_dim: int):
         super().__init__()
-        self.norm1, self.attn, self.ls1 = nn.LayerNorm(dim), Attention(dim, heads), LayerScale(dim)
-        self.norm2, self.mlp, self.ls2 = nn.LayerNorm(dim), Mlp(dim, mlp_dim), LayerScale(dim)
+        self.norm1, self.attn = nn.LayerNorm(dim), Attention(dim, heads)
+        self.ls1 = LayerScale(dim, 1.0)
+        self.norm2, self.mlp, self.ls2 = nn.LayerNorm(dim), Mlp(dim, mlp_dim), LayerScale(dim, 1.0)
 
     def forward(self, x, rope, prefix):
         x = x + self.ls1(self.attn(self.norm1(x), rope, prefix))
