@@ -180,19 +180,17 @@ def test_seed_multirun_is_aggregated(test_split, tmp_path):
 
 def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):
     """A flow net checkpoint (here an untrained tiny one, exported in the released format) runs
-    as the `vitacman` method on every part; a checkpoint of another model is refused."""
-    import torch
+    as the `vitacman` method on every part, its flow and its estimate diagnosed; a checkpoint
+    of another model is refused."""
+    from tests.models.conftest import save_flownet
 
     from vitacman.config import compose
-    from vitacman.models.lightning import build_net
 
     tiny = {"in_features": ["mask", "normals"], "head": [16], "dropout": 0.0,
             "sa": [{"npoint_ratio": 4, "radii": [0.05, 0.1], "nsamples": [8, 8],
                     "mlps": [[8], [8]]}] * 4, "fp": [[16], [16], [16], [16]]}
-    config = {"name": "flownet", "kind": "vitacman", "net": tiny}
     ckpt = tmp_path / "model.pt"
-    torch.save({"model": build_net(config).state_dict(), "name": "flownet", "config": config},
-               ckpt)
+    save_flownet(ckpt, tiny)  # its output layer drawn: a flow on every point
     cfg = OmegaConf.to_container(compose("eval", [f"eval.methods.vitacman.checkpoint={ckpt}",
                                                   "eval.methods.vitacman.num_points=1024"])
                                  .eval.methods, resolve=True)
@@ -206,6 +204,8 @@ def test_trained_checkpoints_plug_into_their_methods(test_split, tmp_path):
     assert records and all(outcomes)  # an error or a counted failure on every part
     assert all(set(r["flow"]) == {"vitacman"} and "nonrigid" in r["flow"]["vitacman"]
                for r in records)  # the learned flow diagnosed on every part
+    scored = [r["flow"]["vitacman"] for r in records if ("centroid", "vitacman") in r["errors"]]
+    assert scored and all(0 <= s["opposite_share"] <= 1 and s["kappa"] >= 0 for s in scored)
     cfg["flowbot3d"]["checkpoint"] = str(ckpt)  # holds a flownet, not a flowbot3d
     with pytest.raises(ValueError, match="flowbot3d"):
         build_methods(cfg)

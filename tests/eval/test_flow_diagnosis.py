@@ -96,7 +96,7 @@ def test_per_sample_rows_and_large_errors_say_whether_the_flow_was_wrong(tmp_pat
                for i, (s, e) in enumerate(((right, 3.0), (wrong, 95.0), (right, 120.0)))]
     records.append({**records[0], "sample_id": "door_9/v000/part1", "errors": {}})  # failed
     assert large_error_summary(records, ["vitacman", "no_normal"]) == {
-        "vitacman": {"large": 2, "in_flow": 1}}
+        "vitacman": {"large": 2, "in_flow": 1, "bimodal": 0}}  # no estimate statistics here
     rows = flow_per_sample_csv(per_sample_rows(records, ["vitacman"])).splitlines()
     assert rows[0].startswith("sample_id,category,joint_type,view_angle_deg,method,error_deg,")
     assert len(rows) == 5 and rows[2].split(",")[5] == "95.0000" and "nan" in rows[4]
@@ -105,3 +105,21 @@ def test_per_sample_rows_and_large_errors_say_whether_the_flow_was_wrong(tmp_pat
     assert "- vitacman: 2 estimates more than 60 deg off; on 1 of them" in summary
     image = mpimg.imread(paths["flow_vs_error"])
     assert image.shape[0] > 100 and image.std() > 0.01
+
+
+def test_estimate_statistics_tell_a_clean_flip_from_samples_split_both_ways():
+    """opposite_share: the share of the vMF's direction samples against the truth."""
+    from vitacman.eval.flow_diagnosis import estimate_stats, large_error_summary
+
+    truth = np.array([0.0, 0.0, 1.0])
+    rng = np.random.default_rng(0)
+    near = truth + 0.1 * rng.standard_normal((40, 3))
+    flipped = {"kappa": 30.0, "samples": -near}
+    split = {"kappa": 0.5, "samples": np.concatenate([near[:20], -near[20:]])}
+    assert estimate_stats(flipped, truth) == {"kappa": 30.0, "opposite_share": 1.0}
+    assert estimate_stats(split, truth)["opposite_share"] == 0.5
+    assert all(np.isnan(v) for v in estimate_stats({"valid": True}, truth).values())
+    records = [{"flow": {"vitacman": {"mean_angle_deg": 170.0, **estimate_stats(i, truth)}},
+                "errors": {("centroid", "vitacman"): 170.0}} for i in (flipped, split)]
+    assert large_error_summary(records, ["vitacman"]) == {
+        "vitacman": {"large": 2, "in_flow": 2, "bimodal": 1}}

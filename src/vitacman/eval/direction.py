@@ -29,6 +29,7 @@ from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.data.schema import semantic_labels
 from vitacman.eval.flow_diagnosis import (
     diagnosis_markdown,
+    estimate_stats,
     flow_per_sample_csv,
     flow_stats,
     group_table,
@@ -180,6 +181,10 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                     view["points"], view["normals"], movable, flows[method.name],
                     [g for g, _ in targets.values()])
                 outcomes = [("" if info["valid"] else info["reason"], d) for d, info in estimates]
+                if method.name in record["flow"] and "centroid" in targets:  # diagnose_flow
+                    _, info = estimates[list(targets).index("centroid")]
+                    record["flow"][method.name].update(
+                        estimate_stats(info, targets["centroid"][1]))
             except ValueError as err:
                 outcomes = [(f"bad input: {err}", None)] * len(targets)
             seconds[method.name] += time.perf_counter() - start

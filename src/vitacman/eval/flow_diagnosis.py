@@ -18,6 +18,13 @@ Per (sample, network method), over the part's points whose true flow is not zero
                    at the origin); nan when the camera lies along the true flow. A net that
                    falls back on "the part comes towards the viewer" tilts positive.
 
+And of the estimate at the centroid (`estimate_stats`; Kabsch methods, nan for the others):
+  kappa            the concentration of the vMF fitted to the per-fit directions d_i
+  opposite_share   the share of the d_i (one per local fit: the vMF's samples) pointing
+                   against the true direction: 0 for a clean estimate, about 0.5 for samples
+                   split between the two ways (bimodal), 1 for a clean flip (the whole field
+                   reversed)
+
 Per-sample rows (`per_sample_rows`, the run's `flow_per_sample.csv`) put each sample's
 statistics beside its direction error; `large_error_summary` asks of the estimates more than
 `LARGE_ERROR_DEG` off whether the net's mean flow was already more than `FLOW_WRONG_DEG` off
@@ -38,6 +45,8 @@ from vitacman.geometry import kabsch_flow
 
 STATS = ("angle_deg", "mean_angle_deg", "magnitude_ratio", "profile_corr", "nonrigid",
          "lever_m", "camera_tilt_deg")
+ESTIMATE_STATS = ("kappa", "opposite_share")
+BIMODAL_SHARE = (0.2, 0.8)  # opposite_share in this range: the samples point both ways
 LARGE_ERROR_DEG = 60.0   # a direction estimate this far off is a failure for the controller
 FLOW_WRONG_DEG = 30.0    # a mean flow this far off the true one already points elsewhere
 
@@ -89,6 +98,16 @@ def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
     }
 
 
+def estimate_stats(info: Mapping, truth: np.ndarray) -> dict[str, float]:
+    """kappa and opposite_share (module docstring) of one estimate's info, against the true
+    direction (3,); nan where the estimator has no direction samples."""
+    samples = info.get("samples")
+    if samples is None or not len(samples):
+        return dict.fromkeys(ESTIMATE_STATS, float("nan"))
+    return {"kappa": float(info.get("kappa", float("nan"))),
+            "opposite_share": float(np.mean(np.asarray(samples) @ np.asarray(truth) < 0))}
+
+
 def group_table(records: Iterable[Mapping], methods: list[str], key: str) -> list[dict]:
     """Per value of `key` (category, joint_type) and method: n and the median of each statistic
     over the samples, with the method's mean direction error (centroid grasp) beside them."""
@@ -129,27 +148,31 @@ def per_sample_rows(records: Iterable[Mapping], methods: list[str]) -> list[dict
 def flow_per_sample_csv(rows: Iterable[Mapping]) -> str:
     """Rows of `per_sample_rows` as CSV (floats to 4 decimals)."""
     columns = ["sample_id", "category", "joint_type", "view_angle_deg", "method", "error_deg",
-               *STATS]
+               *STATS, *ESTIMATE_STATS]
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(columns)
     for row in rows:
-        writer.writerow([f"{row[c]:.4f}" if isinstance(row[c], float) else row[c]
-                         for c in columns])
+        values = [row.get(c, float("nan")) for c in columns]
+        writer.writerow([f"{v:.4f}" if isinstance(v, float) else v for v in values])
     return buf.getvalue()
 
 
 def large_error_summary(records: Iterable[Mapping], methods: list[str]) -> dict[str, dict]:
     """Per method: {"large": estimates more than LARGE_ERROR_DEG off, "in_flow": how many of
-    those had the net's mean flow more than FLOW_WRONG_DEG off the true one}."""
+    those had the net's mean flow more than FLOW_WRONG_DEG off the true one, "bimodal": how
+    many had their direction samples split both ways (opposite_share in BIMODAL_SHARE)}."""
     out = {}
+    lo, hi = BIMODAL_SHARE
     for name in methods:
         diagnosed = [r for r in records if name in r.get("flow", {})]
         large = [r["flow"][name] for r in diagnosed
                  if r["errors"].get(("centroid", name), 0.0) > LARGE_ERROR_DEG]
         if diagnosed:
             out[name] = {"large": len(large),
-                         "in_flow": sum(s["mean_angle_deg"] > FLOW_WRONG_DEG for s in large)}
+                         "in_flow": sum(s["mean_angle_deg"] > FLOW_WRONG_DEG for s in large),
+                         "bimodal": sum(lo <= s.get("opposite_share", float("nan")) <= hi
+                                        for s in large)}
     return out
 
 
@@ -175,5 +198,7 @@ def diagnosis_markdown(records: list[Mapping], methods: list[str]) -> str:
     for name, counts in large_error_summary(records, methods).items():
         lines.append(f"- {name}: {counts['large']} estimates more than {LARGE_ERROR_DEG:.0f} deg "
                      f"off; on {counts['in_flow']} of them the net's mean flow was already more "
-                     f"than {FLOW_WRONG_DEG:.0f} deg off the true one (the error is in the flow).")
+                     f"than {FLOW_WRONG_DEG:.0f} deg off the true one (the error is in the flow); "
+                     f"on {counts['bimodal']} its direction samples pointed both ways "
+                     f"({BIMODAL_SHARE[0]:.0%}-{BIMODAL_SHARE[1]:.0%} against the truth).")
     return "\n".join(lines) + "\n"
