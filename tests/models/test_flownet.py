@@ -67,6 +67,26 @@ def test_normals_matter_only_on_the_movable_mask():
         torch.testing.assert_close(net(points, normals, mask), net(points, other, mask))
 
 
+def test_a_geometry_computed_once_gives_each_net_its_own_flow_exactly():
+    """The point operations depend on the points alone: a geometry computed by one net, fed to
+    another of the same geometry key (other features, other weights), gives exactly the flow
+    that net computes by itself; a net of other radii has another key."""
+    net = build_flownet(TINY_NET).eval()
+    torch.nn.init.normal_(net.mlp_out[-1].weight)
+    other = FlowBot3DNet(sa=TINY_NET["sa"], fp=TINY_NET["fp"], head=TINY_NET["head"]).eval()
+    torch.nn.init.normal_(other.mlp_out[-1].weight)
+    points, normals, mask = cloud()
+    assert other.geometry_key == net.geometry_key
+    with torch.no_grad():
+        geometry = net.geometry(points)
+        for n in (net, other):
+            alone = n(points, normals, mask)
+            assert alone.abs().max() > 0
+            assert torch.equal(n(points, normals, mask, geometry=geometry), alone)
+    wider = [{**level, "radii": [2 * r for r in level["radii"]]} for level in TINY_NET["sa"]]
+    assert build_flownet({**TINY_NET, "sa": wider}).geometry_key != net.geometry_key
+
+
 def test_flowbot3d_net_and_kinds():
     assert isinstance(build_net({"name": "fb", "kind": "flowbot3d", "net": TINY_NET}),
                       FlowBot3DNet)
@@ -110,6 +130,43 @@ def test_memoized_predictions_are_shared_by_predictors_of_one_net(tmp_path):
     assert network_flow(ckpt, "flownet", 256)(view, 1) is not fresh
     other_part = network_flow(ckpt, "flownet", 256, memoize=True)(view, 0)
     assert other_part is not first
+
+
+def test_the_parts_of_a_view_and_the_nets_fed_its_deals_share_one_geometry(tmp_path,
+                                                                            monkeypatch):
+    """Two nets of one geometry key predicting two parts of a view compute the point
+    operations once; every flow is exactly the one predicted with nothing shared."""
+    import numpy as np
+
+    from vitacman.models import flow_predictor
+    from vitacman.models.flownet import FlowNet
+
+    a, b = tmp_path / "a.pt", tmp_path / "b.pt"
+    save_flownet(a, seed=0)
+    save_flownet(b, seed=1)
+    gen = np.random.default_rng(0)
+    view = {"points": gen.random((700, 3), dtype=np.float32),
+            "normals": gen.standard_normal((700, 3)).astype(np.float32),
+            "movable": gen.integers(0, 3, 700)}
+    nets = [flow_predictor.network_flow(c, "flownet", 256, passes=2) for c in (a, b)]
+
+    def unshared(net, k):
+        flow_predictor._GEOMETRY.clear()
+        return net(view, k)
+
+    expected = {(i, k): unshared(net, k) for i, net in enumerate(nets) for k in (1, 2)}
+    calls = []
+    original = FlowNet.geometry
+    monkeypatch.setattr(FlowNet, "geometry", lambda self, p: calls.append(1) or original(self, p))
+    flow_predictor._GEOMETRY.clear()
+    for k in (1, 2):
+        for i, net in enumerate(nets):
+            np.testing.assert_array_equal(net(view, k), expected[i, k])
+    assert len(calls) == 1
+    assert np.abs(expected[0, 1] - expected[1, 1]).max() > 1e-3  # the nets do differ
+    moved = {**view, "points": view["points"] + np.float32(0.1)}  # other points: computed anew
+    nets[0](moved, 1)
+    assert len(calls) == 2
 
 
 def test_the_density_defaults_to_the_trained_one_and_another_is_said_in_one_warning(tmp_path):

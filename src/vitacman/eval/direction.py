@@ -124,12 +124,13 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                 ) -> tuple[list[dict], dict[str, float]]:
     """Per (view, part) records with the protocol's attributes (semantic class, points, handle
     pixels, view angle at the centroid, `set`: "main" or the exclusion reason) and, for each
-    grasp and method, the error or the failure reason; and the seconds each method spent.
+    grasp and method, the error or the failure reason; and the seconds each method spent
+    ({method: {"flow": s, "estimate": s}}: its network passes or flow lookup, its estimator).
     `diagnose_flow`: also `flow`: {network method: `flow_stats` against the true flow};
     `only_main`: estimate on the main table's samples only (the others are listed, not scored:
     a study's objective reads the main table alone); `max_points`: see `part_items`."""
     protocol = protocol or Protocol()
-    records, seconds = [], {m.name: 0.0 for m in methods}
+    records, seconds = [], {m.name: {"flow": 0.0, "estimate": 0.0} for m in methods}
     for view, k, handles in tqdm(part_items(dataset, protocol, max_points, seed),
                                  desc="direction eval",
                                  unit="part", disable=not progress):
@@ -155,7 +156,7 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                 flows[method.name] = method.flow(view, k)
             except ValueError as err:  # scored below as a failure on this part
                 flows[method.name] = err
-            seconds[method.name] += time.perf_counter() - start
+            seconds[method.name]["flow"] += time.perf_counter() - start
             if (diagnose_flow and method.flow_source == "network"
                     and not isinstance(flows[method.name], ValueError)):
                 record["flow"][method.name] = flow_stats(
@@ -187,7 +188,7 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                         estimate_stats(info, targets["centroid"][1]))
             except ValueError as err:
                 outcomes = [(f"bad input: {err}", None)] * len(targets)
-            seconds[method.name] += time.perf_counter() - start
+            seconds[method.name]["estimate"] += time.perf_counter() - start
             for (grasp, (_, truth)), (reason, direction) in zip(targets.items(), outcomes,
                                                                  strict=True):
                 if reason:
@@ -463,10 +464,12 @@ def run_eval(cfg, out_dir: Path) -> str:
     dataset = open_split(Path(cfg.eval.dataset), cfg.eval.split, cfg.eval.get("categories"))
     names = [m.name for m in methods]
     reference = cfg.eval.reference if cfg.eval.reference in names else None
+    start = time.perf_counter()
     records, seconds = run_methods(dataset, methods, protocol, bool(cfg.eval.progress),
                                    bool(cfg.eval.get("diagnose_flow", False)),
                                    bool(cfg.eval.get("only_main", False)),
                                    cfg.eval.get("max_points"), int(cfg.seed))
+    seconds["total"] = time.perf_counter() - start  # incl. reading views, protocol, diagnosis
     results = {**analyse(records, names, reference, protocol), "seconds": seconds,
                "parts": len(records),
                "hparams": selected_params(list(cfg.eval.get("hparams_from") or []))}
@@ -477,4 +480,14 @@ def run_eval(cfg, out_dir: Path) -> str:
     counts = results["samples"]
     return ((out_dir / "table.md").read_text()
             + f"\nvitacman-eval: {len(records)} parts, {counts[MAIN]} in the main table; "
-            + f"outputs in {out_dir}: " + ", ".join(p.name for p in paths.values()))
+            + time_line(seconds) + f"; outputs in {out_dir}: "
+            + ", ".join(p.name for p in paths.values()))
+
+
+def time_line(seconds: dict) -> str:
+    """Where a run's seconds went: network passes, estimators, the rest (views, protocol)."""
+    flow = sum(s["flow"] for name, s in seconds.items() if name != "total")
+    fits = sum(s["estimate"] for name, s in seconds.items() if name != "total")
+    rest = seconds["total"] - flow - fits
+    return (f"{seconds['total']:.0f} s: flows {flow:.0f} s, estimators {fits:.0f} s, "
+            f"views and protocol {rest:.0f} s")

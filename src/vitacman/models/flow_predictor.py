@@ -37,6 +37,21 @@ def check_density(path: Path, num_points: int | None) -> int:
 # the latest prediction of each net, for methods that share one net on the same part
 _MEMO: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
 _LAST: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
+# geometry_key -> (points array, deal indices, FlowNet.geometry of those clouds): the latest
+# clouds' point operations, shared by every net of that key (the parts of a view, the methods
+# of a benchmark) fed the same points in the same deals
+_GEOMETRY: dict[tuple, tuple[np.ndarray, np.ndarray, object]] = {}
+
+
+def shared_geometry(net, points: np.ndarray, order: np.ndarray, clouds):
+    """`net.geometry(clouds)` for the clouds points[order] (B, num_points, 3), reused from the
+    last call of a net with the same geometry key on the same points and deals."""
+    cached = _GEOMETRY.get(net.geometry_key)
+    if cached is not None and cached[0] is points and np.array_equal(cached[1], order):
+        return cached[2]
+    geometry = net.geometry(clouds)
+    _GEOMETRY[net.geometry_key] = (points, order, geometry)
+    return geometry
 
 
 def network_flow(checkpoint: str | Path | Sequence[str | Path], model: str | None,
@@ -59,6 +74,9 @@ def network_flow(checkpoint: str | Path | Sequence[str | Path], model: str | Non
     contexts a point is seen in); the deals run as one batch.
     A net trained on a window around the part (its `crop_margin`, recorded in the checkpoint)
     sees only the points of that window around part k; the others get zero flow.
+    The point operations of a pass (sampling, grouping, interpolation: most of its time) depend
+    on the clouds alone, so the parts of a view and the nets fed the same deals share them
+    (`shared_geometry`): the same flow as a pass of its own.
     `memoize`: keep each (view `sample_id`, part, number of points) prediction in memory for
     later predictors of the same checkpoint and settings (a study's trials); the prediction is
     deterministic. Without it, predictors of one net still share their latest prediction
@@ -107,9 +125,10 @@ def network_flow(checkpoint: str | Path | Sequence[str | Path], model: str | Non
                           for rng in rngs]).reshape(passes, chunks, num_points)
         order = deals.reshape(-1, num_points)
         with torch.no_grad():
-            flow = net(torch.from_numpy(view["points"][order].astype(np.float32)),
-                       torch.from_numpy(view["normals"][order].astype(np.float32)),
-                       torch.from_numpy(view["movable"][order] == k))
+            clouds = torch.from_numpy(view["points"][order].astype(np.float32))
+            flow = net(clouds, torch.from_numpy(view["normals"][order].astype(np.float32)),
+                       torch.from_numpy(view["movable"][order] == k),
+                       geometry=shared_geometry(net, view["points"], order, clouds))
         flow = flow.reshape(passes, chunks * num_points, 3).numpy()
         out = np.zeros((passes, n, 3), np.float32)
         for p in range(passes):  # a point repeated to top up a deal keeps its last prediction

@@ -21,6 +21,7 @@ it was trained to.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -33,6 +34,17 @@ from vitacman.models.pointnet2 import (
 )
 
 FEATURE_CHANNELS = {"mask": 1, "normals": 3}
+
+
+class Geometry(NamedTuple):
+    """`FlowNet.geometry` of a batch of clouds: xyz, the centred coordinates of the input and
+    of each level's centroids (5 tensors (B, N_l, 3)); sa, each set abstraction's (centroids,
+    ball-query indices per radius); fp, each feature propagation's (3-NN indices, weights) or
+    None, in the order fp4 .. fp1."""
+
+    xyz: list[torch.Tensor]
+    sa: list[tuple[torch.Tensor, list[torch.Tensor]]]
+    fp: list[tuple[torch.Tensor, torch.Tensor] | None]
 
 # The published sizes (conf/model/flownet.yaml): 4 MSG levels of N/4, N/16, N/64, N/256.
 PAPER_SA = (
@@ -92,18 +104,39 @@ class FlowNet(nn.Module):
         parts = {"mask": m, "normals": normals * m}
         return torch.cat([parts[f] for f in self.in_features], dim=-1)
 
-    def forward(self, points: torch.Tensor, normals: torch.Tensor,
-                mask: torch.Tensor) -> torch.Tensor:
-        """points, normals (B, N, 3), mask (B, N) -> flow (B, N, 3)."""
+    def geometry(self, points: torch.Tensor) -> Geometry:
+        """Everything of a forward pass that depends on the points (B, N, 3) alone: the
+        centred levels' coordinates, each set abstraction's centroids and ball queries, each
+        feature propagation's neighbours and weights. Nets of the same `geometry_key` fed the
+        same clouds share it (`forward(..., geometry=)`): the parts of a view and the nets of a
+        benchmark differ in their features only."""
         xyz = [points - points.mean(dim=1, keepdim=True)]
+        sa = []
+        for i in range(1, 5):
+            centroids, groups = getattr(self, f"sa{i}").plan(xyz[-1])
+            xyz.append(centroids)
+            sa.append((centroids, groups))
+        fp = [getattr(self, f"fp{i}").plan(xyz[i - 1], xyz[i]) for i in (4, 3, 2, 1)]
+        return Geometry(xyz, sa, fp)
+
+    @property
+    def geometry_key(self) -> tuple:
+        """Nets with equal keys compute equal geometries of the same points."""
+        return tuple((m.npoint_ratio, tuple(m.radii), tuple(m.nsamples), m.official)
+                     for m in (getattr(self, f"sa{i}") for i in range(1, 5)))
+
+    def forward(self, points: torch.Tensor, normals: torch.Tensor,
+                mask: torch.Tensor, geometry: Geometry | None = None) -> torch.Tensor:
+        """points, normals (B, N, 3), mask (B, N) -> flow (B, N, 3); `geometry`:
+        `self.geometry(points)` (or a net's of the same `geometry_key`), when already computed:
+        the same flow, without its point operations."""
+        g = geometry or self.geometry(points)
         feats = [self.features(normals, mask)]
         for i in range(1, 5):
-            x, f = getattr(self, f"sa{i}")(xyz[-1], feats[-1])
-            xyz.append(x)
-            feats.append(f)
+            feats.append(getattr(self, f"sa{i}")(g.xyz[i - 1], feats[-1], g.sa[i - 1])[1])
         h = feats[4]
-        for i in (4, 3, 2, 1):
-            h = getattr(self, f"fp{i}")(xyz[i - 1], xyz[i], feats[i - 1], h)
+        for j, i in enumerate((4, 3, 2, 1)):
+            h = getattr(self, f"fp{i}")(g.xyz[i - 1], g.xyz[i], feats[i - 1], h, g.fp[j])
         flow = self.output_scale * self.mlp_out(h)
         return flow * mask.to(flow.dtype)[..., None] if self.mask_output else flow
 

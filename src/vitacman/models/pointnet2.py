@@ -98,22 +98,32 @@ def ball_query(xyz: torch.Tensor, centroids: torch.Tensor, radius: float, nsampl
     return torch.where(idx == N, idx[..., :1], idx) if pad_first else idx
 
 
-def three_interpolate(xyz: torch.Tensor, known_xyz: torch.Tensor, known_feats: torch.Tensor,
-                      eps: float = 1e-8, power: int = 1) -> torch.Tensor:
-    """Features (B, N, C) at xyz (B, N, 3), interpolated from known_feats (B, M, C) at
-    known_xyz (B, M, 3) with weights 1/(d^power + eps) (d Euclidean) of the 3 (or M, if
-    fewer) nearest."""
+def three_nn_weights(xyz: torch.Tensor, known_xyz: torch.Tensor, eps: float = 1e-8,
+                     power: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
+    """Indices (B, N, 3) of the 3 (or M, if fewer) nearest of known_xyz (B, M, 3) to each of
+    xyz (B, N, 3), and their normalised weights 1/(d^power + eps) (d Euclidean), (B, N, 3)."""
     if power not in (1, 2):
         raise ValueError(f"three_interpolate: power must be 1 or 2, got {power}")
-    M = known_xyz.shape[1]
-    if M == 1:
-        return known_feats.expand(-1, xyz.shape[1], -1)
     with torch.no_grad():
-        d2, idx = square_distance(xyz, known_xyz).topk(min(3, M), dim=-1, largest=False)
+        d2, idx = square_distance(xyz, known_xyz).topk(min(3, known_xyz.shape[1]), dim=-1,
+                                                       largest=False)
         w = 1.0 / ((d2.sqrt() if power == 1 else d2) + eps)
-        w = (w / w.sum(-1, keepdim=True)).to(known_feats.dtype)  # (B, N, 3)
-    neighbours = gather_points(known_feats, idx)  # (B, N, 3, C)
-    return (w[..., None] * neighbours).sum(2)
+        return idx, w / w.sum(-1, keepdim=True)
+
+
+def three_interpolate(xyz: torch.Tensor, known_xyz: torch.Tensor, known_feats: torch.Tensor,
+                      eps: float = 1e-8, power: int = 1,
+                      neighbours: tuple[torch.Tensor, torch.Tensor] | None = None
+                      ) -> torch.Tensor:
+    """Features (B, N, C) at xyz (B, N, 3), interpolated from known_feats (B, M, C) at
+    known_xyz (B, M, 3) with weights 1/(d^power + eps) (d Euclidean) of the 3 (or M, if
+    fewer) nearest; `neighbours`: their `three_nn_weights`, when already computed."""
+    if power not in (1, 2):
+        raise ValueError(f"three_interpolate: power must be 1 or 2, got {power}")
+    if known_xyz.shape[1] == 1:
+        return known_feats.expand(-1, xyz.shape[1], -1)
+    idx, w = neighbours or three_nn_weights(xyz, known_xyz, eps, power)
+    return (w.to(known_feats.dtype)[..., None] * gather_points(known_feats, idx)).sum(2)
 
 
 class PointwiseConv(nn.Module):
@@ -167,11 +177,21 @@ class SetAbstractionMSG(nn.Module):
         self.mlps = nn.ModuleList(shared_mlp([in_channels + 3, *widths]) for widths in mlps)
         self.out_channels = sum(widths[-1] for widths in mlps)
 
-    def forward(self, xyz: torch.Tensor, feats: torch.Tensor | None):
-        """xyz (B, N, 3), feats (B, N, C) or None -> centroids (B, S, 3), feats (B, S, C')."""
+    def plan(self, xyz: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """What depends on the coordinates xyz (B, N, 3) alone: the centroids (B, S, 3) and
+        each radius' ball-query indices (B, S, nsample)."""
         npoint = max(1, xyz.shape[1] // self.npoint_ratio)
         centroids = gather_points(xyz, farthest_point_sample(xyz, npoint))
         sqdist = square_distance(centroids, xyz)
+        return centroids, [ball_query(xyz, centroids, radius, nsample, sqdist,
+                                      pad_first=not self.official)
+                           for radius, nsample in zip(self.radii, self.nsamples, strict=True)]
+
+    def forward(self, xyz: torch.Tensor, feats: torch.Tensor | None,
+                plan: tuple[torch.Tensor, list[torch.Tensor]] | None = None):
+        """xyz (B, N, 3), feats (B, N, C) or None -> centroids (B, S, 3), feats (B, S, C');
+        `plan`: `self.plan(xyz)`, when already computed (it depends on xyz alone)."""
+        centroids, groups = plan or self.plan(xyz)
         dtype = torch.promote_types(xyz.dtype, torch.float32)
         parts = [xyz] if feats is None else [feats, xyz] if self.official else [xyz, feats]
         point_in = torch.cat(parts, dim=-1).to(dtype)
@@ -179,8 +199,7 @@ class SetAbstractionMSG(nn.Module):
             point_in = F.pad(point_in, (0, 0, 0, 1))
         xyz_columns = slice(-3, None) if self.official else slice(0, 3)
         out = []
-        for radius, nsample, mlp in zip(self.radii, self.nsamples, self.mlps, strict=True):
-            idx = ball_query(xyz, centroids, radius, nsample, sqdist, pad_first=not self.official)
+        for idx, mlp in zip(groups, self.mlps, strict=True):
             # float32 also under autocast: W p - W c must keep the centimetres of p - c
             with torch.autocast(xyz.device.type, enabled=False):
                 first = mlp[0].matrix.to(point_in.dtype)  # (C1, 3 + C); xyz columns: p - c
@@ -201,11 +220,21 @@ class FeaturePropagation(nn.Module):
         self.add_module("mlps" if self.official else "mlp", shared_mlp(widths, dim=1))
         self.out_channels = widths[-1]
 
+    def plan(self, xyz: torch.Tensor, known_xyz: torch.Tensor
+             ) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The interpolation's neighbours and weights (`three_nn_weights`): they depend on the
+        coordinates alone. None where there is one known point (no neighbours to find)."""
+        if known_xyz.shape[1] == 1:
+            return None
+        return three_nn_weights(xyz, known_xyz, power=2 if self.official else 1)
+
     def forward(self, xyz: torch.Tensor, known_xyz: torch.Tensor, skip: torch.Tensor | None,
-                known_feats: torch.Tensor) -> torch.Tensor:
+                known_feats: torch.Tensor,
+                plan: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
         """xyz (B, N, 3), known_xyz (B, M, 3), skip (B, N, C_s) or None, known_feats (B, M, C)
-        -> (B, N, C')."""
-        h = three_interpolate(xyz, known_xyz, known_feats, power=2 if self.official else 1)
+        -> (B, N, C'); `plan`: `self.plan(xyz, known_xyz)`, when already computed."""
+        h = three_interpolate(xyz, known_xyz, known_feats, power=2 if self.official else 1,
+                              neighbours=plan)
         if skip is not None:
             h = torch.cat([skip, h] if self.official else [h, skip], dim=-1)
         return (self.mlps if self.official else self.mlp)(h)
