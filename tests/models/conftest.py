@@ -33,7 +33,7 @@ def save_flownet(path: Path, net_cfg: dict = TINY_NET, seed: int = 0,
     net."""
     import torch
 
-    from vitacman.models.lightning import build_net
+    from vitacman.models.nets import build_net
 
     config = {"name": "flownet", "kind": "vitacman", "net": net_cfg}
     with torch.random.fork_rng():

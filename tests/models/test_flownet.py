@@ -6,7 +6,7 @@ from tests.models.conftest import TINY_NET, save_flownet
 
 from vitacman.models.flowbot3d import FlowBot3DNet
 from vitacman.models.flownet import FlowNet, build_flownet
-from vitacman.models.lightning import build_net
+from vitacman.models.nets import build_net
 
 
 def cloud(B=2, N=512):
@@ -167,6 +167,11 @@ def test_the_parts_of_a_view_and_the_nets_fed_its_deals_share_one_geometry(tmp_p
     moved = {**view, "points": view["points"] + np.float32(0.1)}  # other points: computed anew
     nets[0](moved, 1)
     assert len(calls) == 2
+    # the clouds (2 passes x 3 chunks) in batches of 4: each batch its geometry, the same flow
+    monkeypatch.setattr(flow_predictor, "BATCH_CLOUDS", 4)
+    flow_predictor._GEOMETRY.clear()
+    np.testing.assert_allclose(nets[1](view, 2), expected[1, 2], rtol=1e-5, atol=1e-6)
+    assert len(calls) == 4
 
 
 def test_the_density_defaults_to_the_trained_one_and_another_is_said_in_one_warning(tmp_path):

@@ -8,7 +8,7 @@ import torch
 from omegaconf import OmegaConf
 
 from vitacman.config import CONF_DIR, ROOT_DIR
-from vitacman.models.lightning import build_net, load_flow_model, model_config
+from vitacman.models.nets import build_net, load_flow_model, model_config
 
 REFERENCE = ROOT_DIR.parent / "shared" / "reference" / "official_partflownet_keys.json"
 

@@ -15,8 +15,9 @@ from tests.models.conftest import train_overrides
 from vitacman.config import compose
 from vitacman.data.datamodule import FlowDataModule, FlowPartDataset
 from vitacman.models.averaging import recompute_batchnorm
-from vitacman.models.lightning import FlowModule, load_flow_model
+from vitacman.models.lightning import FlowModule
 from vitacman.models.losses import vitacman_flow_loss
+from vitacman.models.nets import load_flow_model
 from vitacman.models.train import run_training
 
 ONE_THREAD = {**os.environ, "OMP_NUM_THREADS": "1"}  # see conftest._one_thread

@@ -11,8 +11,8 @@ from tests.models.conftest import train_overrides
 
 from vitacman.config import compose
 from vitacman.data.datamodule import FlowPartDataset, collate_clouds
-from vitacman.models.lightning import load_flow_model
 from vitacman.models.losses import vitacman_flow_loss
+from vitacman.models.nets import load_flow_model
 from vitacman.models.train import run_training
 
 sim = pytest.importorskip("vitacman.sim")

@@ -305,7 +305,7 @@ def test_a_flow_net_checkpoint_feeds_the_estimator(capture, frame, tmp_path):
     import torch
 
     from vitacman.config import compose
-    from vitacman.models.lightning import build_net
+    from vitacman.models.nets import build_net
     from vitacman.perception import (
         GroundTruthDetector,
         GroundTruthMasker,

@@ -19,7 +19,6 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
-from vitacman.eval.stats import paired_test
 
 
 def aggregate_runs(result_files: list[Path], stress_set: str | None = None) -> dict:
@@ -59,6 +58,9 @@ def pooled_pairs(per_sample_files: list[Path], reference: str, grasp: str = "cen
     methods = [c.removeprefix(prefix) for c in rows[0] if c.startswith(prefix)]
     if reference not in methods:
         return {}
+    # here, not at the top: every entry point loads this module as its Hydra callback, and
+    # scipy.stats costs a second and a half of start-up to those that never aggregate
+    from vitacman.eval.stats import paired_test
 
     def number(text: str) -> float | None:
         try:

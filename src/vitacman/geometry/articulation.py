@@ -6,6 +6,7 @@ joints, a point on the axis. `sign` (+1 or -1) is the opening sense along the ax
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from vitacman.geometry._backend import as_tensor, float_dtype, numpy_io
@@ -48,7 +49,7 @@ def joint_direction(joint_type: str, axis, origin, point, sign=1.0) -> torch.Ten
     axis = axis.to(dtype) / torch.linalg.vector_norm(axis.to(dtype), dim=-1, keepdim=True)
     sign = as_tensor(sign).to(dtype)
     if joint_type == "prismatic":
-        d = axis.expand(torch.broadcast_shapes(axis.shape, point.shape))
+        d = axis.expand(np.broadcast_shapes(tuple(axis.shape), tuple(point.shape)))
     else:
         lever = point.to(dtype) - as_tensor(origin).to(dtype)
         d = torch.linalg.cross(*torch.broadcast_tensors(axis, lever), dim=-1)

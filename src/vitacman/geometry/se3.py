@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from vitacman.geometry._backend import as_tensor, float_dtype, numpy_io
@@ -11,7 +12,8 @@ from vitacman.geometry._backend import as_tensor, float_dtype, numpy_io
 def make_transform(R: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) rotation and (..., 3) translation -> (..., 4, 4) homogeneous transform."""
     R, t = as_tensor(R), as_tensor(t)
-    batch = torch.broadcast_shapes(R.shape[:-2], t.shape[:-1])
+    # numpy's rule: torch.broadcast_shapes imports sympy on first use (a second of start-up)
+    batch = np.broadcast_shapes(tuple(R.shape[:-2]), tuple(t.shape[:-1]))
     T = torch.zeros(*batch, 4, 4, dtype=float_dtype(R, t))
     T[..., :3, :3] = R
     T[..., :3, 3] = t

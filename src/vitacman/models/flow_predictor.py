@@ -37,19 +37,24 @@ def check_density(path: Path, num_points: int | None) -> int:
 # the latest prediction of each net, for methods that share one net on the same part
 _MEMO: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
 _LAST: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
-# geometry_key -> (points array, deal indices, FlowNet.geometry of those clouds): the latest
+# clouds per forward pass: larger batches are memory-bound on a CPU (470 clouds of 1024 points,
+# a 1920x1080 capture's part at 8 passes, took 1.9x as long in one batch as in batches of 64)
+BATCH_CLOUDS = 64
+# geometry_key -> (points array, deal indices, FlowNet.geometry of each batch): the latest
 # clouds' point operations, shared by every net of that key (the parts of a view, the methods
 # of a benchmark) fed the same points in the same deals
 _GEOMETRY: dict[tuple, tuple[np.ndarray, np.ndarray, object]] = {}
 
 
-def shared_geometry(net, points: np.ndarray, order: np.ndarray, clouds):
-    """`net.geometry(clouds)` for the clouds points[order] (B, num_points, 3), reused from the
-    last call of a net with the same geometry key on the same points and deals."""
+def shared_geometry(net, points: np.ndarray, order: np.ndarray, clouds) -> list:
+    """`net.geometry` of each batch of BATCH_CLOUDS of the clouds points[order] (B,
+    num_points, 3), reused from the last call of a net with the same geometry key on the same
+    points and deals."""
     cached = _GEOMETRY.get(net.geometry_key)
     if cached is not None and cached[0] is points and np.array_equal(cached[1], order):
         return cached[2]
-    geometry = net.geometry(clouds)
+    geometry = [net.geometry(clouds[i:i + BATCH_CLOUDS])
+                for i in range(0, len(clouds), BATCH_CLOUDS)]
     _GEOMETRY[net.geometry_key] = (points, order, geometry)
     return geometry
 
@@ -71,7 +76,7 @@ def network_flow(checkpoint: str | Path | Sequence[str | Path], model: str | Non
     every point gets the flow the network predicts for it in a cloud like the ones it saw.
     `passes` > 1 deals the points again that many times (the first deal is the one-pass deal)
     and averages each point's predictions over the deals (test-time averaging over the random
-    contexts a point is seen in); the deals run as one batch.
+    contexts a point is seen in); the clouds of every deal run in batches of BATCH_CLOUDS.
     A net trained on a window around the part (its `crop_margin`, recorded in the checkpoint)
     sees only the points of that window around part k; the others get zero flow.
     The point operations of a pass (sampling, grouping, interpolation: most of its time) depend
@@ -93,7 +98,7 @@ def network_flow(checkpoint: str | Path | Sequence[str | Path], model: str | Non
 
     import torch
 
-    from vitacman.models.lightning import load_flow_model
+    from vitacman.models.nets import load_flow_model
 
     path = Path(checkpoint)
     if not path.exists():
@@ -126,9 +131,13 @@ def network_flow(checkpoint: str | Path | Sequence[str | Path], model: str | Non
         order = deals.reshape(-1, num_points)
         with torch.no_grad():
             clouds = torch.from_numpy(view["points"][order].astype(np.float32))
-            flow = net(clouds, torch.from_numpy(view["normals"][order].astype(np.float32)),
-                       torch.from_numpy(view["movable"][order] == k),
-                       geometry=shared_geometry(net, view["points"], order, clouds))
+            normals = torch.from_numpy(view["normals"][order].astype(np.float32))
+            mask = torch.from_numpy(view["movable"][order] == k)
+            geometry = shared_geometry(net, view["points"], order, clouds)
+            flow = torch.cat([net(clouds[b:b + BATCH_CLOUDS], normals[b:b + BATCH_CLOUDS],
+                                  mask[b:b + BATCH_CLOUDS], geometry=g)
+                              for b, g in zip(range(0, len(clouds), BATCH_CLOUDS), geometry,
+                                              strict=True)])
         flow = flow.reshape(passes, chunks * num_points, 3).numpy()
         out = np.zeros((passes, n, 3), np.float32)
         for p in range(passes):  # a point repeated to top up a deal keeps its last prediction

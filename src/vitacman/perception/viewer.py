@@ -27,26 +27,29 @@ def _subsample(mask: np.ndarray, limit: int) -> np.ndarray:
     return idx[np.linspace(0, len(idx) - 1, limit).astype(np.int64)] if len(idx) > limit else idx
 
 
-def _mesh(verts: np.ndarray, faces: np.ndarray, color: str, name: str, group: str):
-    import plotly.graph_objects as go
+def _mesh(verts: np.ndarray, faces: np.ndarray, color: str, name: str, group: str) -> dict:
+    return {"type": "mesh3d", "x": verts[:, 0], "y": verts[:, 1], "z": verts[:, 2],
+            "i": faces[:, 0], "j": faces[:, 1], "k": faces[:, 2], "color": color,
+            "opacity": 1.0, "name": name, "legendgroup": group, "showlegend": True,
+            "flatshading": True}
 
-    return go.Mesh3d(x=verts[:, 0], y=verts[:, 1], z=verts[:, 2], i=faces[:, 0], j=faces[:, 1],
-                     k=faces[:, 2], color=color, opacity=1.0, name=name, legendgroup=group,
-                     showlegend=True, flatshading=True)
+
+def _points(xyz: np.ndarray, **trace) -> dict:
+    return {"type": "scatter3d", "x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2],
+            "mode": "markers", **trace}
 
 
-def scene_figure(result, gripper: GripperModel, arrow_length: float = 0.1):
-    """The plotly figure of an `InferenceResult` (see the module docstring)."""
-    import plotly.graph_objects as go
-
+def scene_figure(result, gripper: GripperModel, arrow_length: float = 0.1) -> dict:
+    """The plotly figure of an `InferenceResult` (see the module docstring), as the plain
+    dict plotly.js reads: plotly's per-element validation of the cloud's 60,000 colours took
+    seconds, for a figure whose every key is fixed here."""
     frame = result.frame
     points, valid = unproject_depth(frame.depth.astype(np.float64), frame.intrinsics.K)
     flat_points, flat_rgb = points.reshape(-1, 3), frame.rgb.reshape(-1, 3)
     keep = _subsample(valid, MAX_CLOUD_POINTS)
     colours = [f"rgb({r},{g},{b})" for r, g, b in flat_rgb[keep]]
-    traces = [go.Scatter3d(x=flat_points[keep, 0], y=flat_points[keep, 1],
-                           z=flat_points[keep, 2], mode="markers", name="scene",
-                           marker={"size": 1.5, "color": colours}, hoverinfo="skip")]
+    traces = [_points(flat_points[keep], name="scene", marker={"size": 1.5, "color": colours},
+                      hoverinfo="skip")]
     for i, part in enumerate(result.parts):
         colour, group = PAIR_COLORS[i % len(PAIR_COLORS)], f"pair {i}"
         masks = [("movable", part.pair.movable_mask, 2.0)]
@@ -54,9 +57,8 @@ def scene_figure(result, gripper: GripperModel, arrow_length: float = 0.1):
             masks.append(("holdable", part.pair.holdable_mask, 3.0))
         for what, mask, size in masks:
             idx = _subsample(np.asarray(mask, bool) & valid, MAX_PART_POINTS)
-            traces.append(go.Scatter3d(
-                x=flat_points[idx, 0], y=flat_points[idx, 1], z=flat_points[idx, 2],
-                mode="markers", name=f"pair {i} {what}", legendgroup=group,
+            traces.append(_points(
+                flat_points[idx], name=f"pair {i} {what}", legendgroup=group,
                 marker={"size": size, "color": colour,
                         "opacity": 0.6 if what == "movable" else 0.9}, hoverinfo="name"))
         if part.grasp is not None:
@@ -65,20 +67,22 @@ def scene_figure(result, gripper: GripperModel, arrow_length: float = 0.1):
         if part.direction is not None:
             verts, faces = arrow_mesh(part.direction_point, part.direction, arrow_length)
             traces.append(_mesh(verts, faces, "#ffd700", f"pair {i} direction", group))
-    fig = go.Figure(traces)
-    fig.update_layout(
-        title=f"{len(result.parts)} pairs; direction: {result.direction_source}",
-        margin={"l": 0, "r": 0, "t": 40, "b": 0}, legend={"itemsizing": "constant"},
-        scene={"aspectmode": "data", "xaxis_title": "x (m)", "yaxis_title": "y (m, down)",
-               "zaxis_title": "z (m, forward)",
-               "camera": {"up": {"x": 0, "y": -1, "z": 0}, "eye": {"x": 0, "y": 0, "z": -1.6},
-                          "center": {"x": 0, "y": 0, "z": 0}}})
-    return fig
+    layout = {
+        "title": {"text": f"{len(result.parts)} pairs; direction: {result.direction_source}"},
+        "margin": {"l": 0, "r": 0, "t": 40, "b": 0}, "legend": {"itemsizing": "constant"},
+        "scene": {"aspectmode": "data", "xaxis": {"title": {"text": "x (m)"}},
+                  "yaxis": {"title": {"text": "y (m, down)"}},
+                  "zaxis": {"title": {"text": "z (m, forward)"}},
+                  "camera": {"up": {"x": 0, "y": -1, "z": 0}, "eye": {"x": 0, "y": 0, "z": -1.6},
+                             "center": {"x": 0, "y": 0, "z": 0}}}}
+    return {"data": traces, "layout": layout}
 
 
 def write_scene_html(path: str | Path, result, gripper: GripperModel,
                      arrow_length: float = 0.1) -> Path:
     """Write `scene.html` (temporary name, then rename); returns its path."""
-    html = scene_figure(result, gripper, arrow_length).to_html(include_plotlyjs=True,
-                                                               full_html=True)
+    import plotly.io as pio
+
+    html = pio.to_html(scene_figure(result, gripper, arrow_length), validate=False,
+                       include_plotlyjs=True, full_html=True)
     return write_bytes_atomic(Path(path), html.encode())
