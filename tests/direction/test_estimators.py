@@ -115,6 +115,31 @@ def test_several_grasp_points_at_once_equal_one_at_a_time(rng, estimator):
         assert [info["valid"] for _, info in together] == [True, True, False]
 
 
+def test_a_shared_neighbour_search_gives_each_k_its_own_fits(rng):
+    """Estimators at several k on one part may share one search at the largest k (its first
+    k columns): exactly their own results. A search too small for k is an error."""
+    from vitacman.geometry import knn_indices
+
+    points, normals, movable, holdable = door_scene(rng)
+    points = points + rng.normal(0, 1e-4, points.shape)  # no tied distances on the grid
+    T = joint_transform("revolute", [0, 1.0, 0], [-0.25, 0, 1.2], 0.05)
+    flow = np.where(movable[:, None], apply_transform(T, points) - points, 0.0)
+    flow = flow + rng.normal(0, 5e-4, flow.shape) * movable[:, None]
+    grasps = [points[holdable].mean(0), points[movable].mean(0)]
+    shared = knn_indices(points[movable], 64)
+    for estimator in (VitacmanEstimator(k=8), VitacmanEstimator(k=64),
+                      VitacmanEstimator(k=32, max_samples=300)):
+        alone = estimator.estimate_many(points, normals, movable, flow, grasps)
+        with_shared = estimator.estimate_many(points, normals, movable, flow, grasps,
+                                              neighbours=shared)
+        for (a, info_a), (b, info_b) in zip(alone, with_shared, strict=True):
+            np.testing.assert_array_equal(a, b)
+            assert info_a["kappa"] == info_b["kappa"]
+    with pytest.raises(ValueError, match="neighbours must be"):
+        VitacmanEstimator(k=128).estimate_many(points, normals, movable, flow, grasps,
+                                               neighbours=shared)
+
+
 def test_normal_only_is_the_frechet_mean_of_the_normals(rng):
     points, normals, movable, _ = door_scene(rng)
     tilted = normals.copy()

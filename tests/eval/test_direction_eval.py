@@ -100,6 +100,23 @@ def test_oracle_known_rotation_and_failures(test_split, tmp_path):
     assert (tmp_path / "error_vs_view_angle.png").stat().st_size > 5000
 
 
+def test_local_fits_at_several_k_share_one_neighbour_search_per_part(test_split, monkeypatch):
+    """Two local-fit methods of one run (k = 16 and 48) search each part's neighbours once,
+    at the larger k; each scores exactly what it scores alone."""
+    both = [Method("oracle", OracleEstimator(k=16), ground_truth_flow),
+            Method("oracle_wide", OracleEstimator(k=48), ground_truth_flow)]
+    alone = {m.name: ev.run_methods(test_split, [m], LOW_RES, progress=False)[0] for m in both}
+    searches = []
+    original = ev.knn_indices
+    monkeypatch.setattr(ev, "knn_indices", lambda p, k: searches.append(k) or original(p, k))
+    records, _ = ev.run_methods(test_split, both, LOW_RES, progress=False)
+    assert searches and set(searches) <= {48} | {r["n_points"] for r in records}
+    assert len(searches) <= len(records)
+    for m in both:
+        assert [r["errors"] for r in alone[m.name]] == [
+            {key: e for key, e in r["errors"].items() if key[1] == m.name} for r in records]
+
+
 def test_methods_from_config_and_the_cli(test_split, tmp_path):
     import subprocess
     import sys

@@ -56,9 +56,11 @@ class VitacmanEstimator(DirectionEstimator):
     def estimate(self, points, normals, movable_mask, flow, grasp_point) -> DirectionEstimate:
         return self.estimate_many(points, normals, movable_mask, flow, [grasp_point])[0]
 
-    def estimate_many(self, points, normals, movable_mask, flow, grasp_points
-                      ) -> list[DirectionEstimate]:
-        """The local fits are made once; each grasp point gets its directions and vMF fit."""
+    def estimate_many(self, points, normals, movable_mask, flow, grasp_points,
+                      neighbours: np.ndarray | None = None) -> list[DirectionEstimate]:
+        """The local fits are made once; each grasp point gets its directions and vMF fit.
+        neighbours: `knn_indices` of the movable points (points[movable_mask]) at some
+        K >= k, nearest first, when a caller shares one search among estimators."""
         grasps = [grasp_vector(g) for g in grasp_points]
         region = movable_region(points, normals, movable_mask, flow, grasps[0],
                                 need_normals=False, need_flow=True)
@@ -70,7 +72,7 @@ class VitacmanEstimator(DirectionEstimator):
             return [invalid("the flow is zero on the movable part: no motion to fit",
                             n_points=n)] * len(grasps)
         samples = local_transform_samples(region.points, region.flow, self.k, self.max_samples,
-                                          np.random.default_rng(self.seed))
+                                          np.random.default_rng(self.seed), neighbours)
         mean_flow = region.flow.mean(0)
         return [self._at(samples, g, n, mean_flow) for g in grasps]
 

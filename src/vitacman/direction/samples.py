@@ -28,11 +28,14 @@ def local_transform_samples(
     k: int = 16,
     max_samples: int | None = None,
     rng: np.random.Generator | None = None,
+    neighbours: np.ndarray | None = None,
 ) -> TransformSamples:
     """One local Kabsch fit per point of the part: points (N, 3), flow (N, 3) in one frame.
 
     k is capped at N; max_samples (None = all points) draws that many centres without
-    replacement from `rng` (default seed 0).
+    replacement from `rng` (default seed 0). neighbours: `knn_indices(points, K)` for some
+    K >= k (each point's K nearest, nearest first), when already searched: its first k columns
+    are the neighbourhoods (estimators of one part at several k share one search).
     """
     n = len(points)
     if n < 3:
@@ -43,6 +46,12 @@ def local_transform_samples(
     centres = np.arange(n)
     if max_samples is not None and max_samples < n:
         centres = np.sort((rng or np.random.default_rng(0)).choice(n, max_samples, replace=False))
-    idx = knn_indices(points, k, queries=points[centres])
+    if neighbours is None:
+        idx = knn_indices(points, k, queries=points[centres])
+    elif neighbours.ndim != 2 or len(neighbours) != n or neighbours.shape[1] < k:
+        raise ValueError(f"local_transform_samples: neighbours must be ({n}, >= {k}), got "
+                         f"{neighbours.shape}")
+    else:
+        idx = neighbours[centres, :k]
     fit = kabsch_flow(np.take(points, idx, axis=0), np.take(flow, idx, axis=0))
     return TransformSamples(fit.R, fit.t, fit.valid, centres)

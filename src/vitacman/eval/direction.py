@@ -27,6 +27,7 @@ from tqdm import tqdm
 from vitacman.data import ViewDataset
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.data.schema import semantic_labels
+from vitacman.direction import VitacmanEstimator
 from vitacman.eval.flow_diagnosis import (
     diagnosis_markdown,
     estimate_stats,
@@ -41,7 +42,7 @@ from vitacman.eval.plots import binned_error_plot, scatter_panels, violin_plot
 from vitacman.eval.protocol import MAIN, REASONS, Protocol, paired_handle_pixels, view_angle_deg
 from vitacman.eval.selection import selected_params
 from vitacman.eval.stats import paired_test, stars, summarize
-from vitacman.geometry import joint_direction
+from vitacman.geometry import joint_direction, knn_indices
 
 GRASPS = ("centroid", "handle")
 JOINT_NAMES = {0: "revolute", 1: "prismatic"}
@@ -118,6 +119,26 @@ def truth_at(view: Mapping, k: int, g: np.ndarray) -> np.ndarray:
                            float(view["open_sign"][k - 1]))
 
 
+class SharedNeighbours:
+    """One neighbour search per part for its local-fit estimators (`VitacmanEstimator` and
+    the oracle, each at its own k): the nearest points up to the largest k, searched on first
+    use, each estimator reading its first k (the same neighbourhoods as a search of its own)."""
+
+    def __init__(self, part_points: np.ndarray, methods: list[Method]) -> None:
+        fits = [m.estimator.k for m in methods if isinstance(m.estimator, VitacmanEstimator)]
+        self.points = part_points
+        self.k = min(max(fits), len(part_points)) if len(fits) > 1 else 0
+        self.neighbours: np.ndarray | None = None
+
+    def kwargs(self, estimator) -> dict:
+        """`estimate_many`'s keyword arguments for this estimator: the shared search or none."""
+        if not self.k or not isinstance(estimator, VitacmanEstimator) or self.k < 3:
+            return {}
+        if self.neighbours is None:
+            self.neighbours = knn_indices(self.points.astype(np.float64), self.k)
+        return {"neighbours": self.neighbours}
+
+
 def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol | None = None,
                 progress: bool = True, diagnose_flow: bool = False, only_main: bool = False,
                 max_points: int | None = None, seed: int = 0
@@ -173,6 +194,7 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
         if not targets:
             records.append(record)
             continue
+        shared = SharedNeighbours(view["points"][movable], methods)
         for method in methods:
             start = time.perf_counter()
             try:
@@ -180,7 +202,7 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                     raise flows[method.name]
                 estimates = method.estimator.estimate_many(
                     view["points"], view["normals"], movable, flows[method.name],
-                    [g for g, _ in targets.values()])
+                    [g for g, _ in targets.values()], **shared.kwargs(method.estimator))
                 outcomes = [("" if info["valid"] else info["reason"], d) for d, info in estimates]
                 if method.name in record["flow"] and "centroid" in targets:  # diagnose_flow
                     _, info = estimates[list(targets).index("centroid")]
