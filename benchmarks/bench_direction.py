@@ -10,9 +10,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from _common import timed
+from _common import timed, timed_together
 from vitacman.direction import VitacmanEstimator, local_transform_samples
-from vitacman.geometry import apply_transform, direction_at_point, fit_vmf, joint_transform
+from vitacman.geometry import (
+    apply_transform,
+    direction_at_point,
+    fit_vmf,
+    joint_transform,
+    knn_indices,
+)
 
 TARGET_MS = 20.0
 
@@ -96,6 +102,31 @@ def main() -> None:
     print(f"  ratio reference / vectorised: {ref / ours:8.1f}x")
     print(f"  max_samples=1024:       {ours_sub:8.2f} ms   ({ref / ours_sub:.1f}x the reference)")
     print(f"  directions agree to {agree:.2e} deg")
+
+    # the neighbourhood sizes the recipes choose on val (16: the paper's; 128, 512: chosen)
+    at_k = timed_together({k: (lambda k=k: VitacmanEstimator(k=k).estimate(
+        points, None, mask, flow, grasp)) for k in (16, 128, 512)}, 10)
+    search = timed_together({k: (lambda k=k: knn_indices(points, k)) for k in (16, 128, 512)}, 10)
+    print("  by k (one fit per point): " + ", ".join(
+        f"k={k} {1e3 * t:.1f} ms (x{t / at_k[16]:.2f} k=16; its search {1e3 * search[k]:.1f} ms)"
+        for k, t in at_k.items()))
+    # three local-fit methods of one part (Ours 128, w/o normal 64, the oracle 16): one search
+    ks = (128, 64, 16)
+
+    def own_searches():
+        for k in ks:
+            VitacmanEstimator(k=k).estimate_many(points, None, mask, flow, [grasp])
+
+    def one_search():
+        shared = knn_indices(points, max(ks))
+        for k in ks:
+            VitacmanEstimator(k=k).estimate_many(points, None, mask, flow, [grasp],
+                                                 neighbours=shared)
+
+    three = timed_together({"own": own_searches, "shared": one_search}, 10)
+    print(f"  Ours + w/o normal + oracle on one part (k 128, 64, 16): each its own search "
+          f"{1e3 * three['own']:.1f} ms, one shared search {1e3 * three['shared']:.1f} ms "
+          f"(x{three['own'] / three['shared']:.2f})")
 
 
 if __name__ == "__main__":

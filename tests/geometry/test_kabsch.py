@@ -3,7 +3,7 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from vitacman.geometry import kabsch, kabsch_flow
+from vitacman.geometry import kabsch, kabsch_flow, kabsch_flow_neighbourhoods, knn_indices
 
 
 def svd_kabsch(src: np.ndarray, dst: np.ndarray, w: np.ndarray | None = None):
@@ -136,6 +136,41 @@ def test_flow_form_keeps_tiny_rotations_accurate(rng):
     np.testing.assert_allclose(got, rotvec, rtol=0, atol=1e-12)
     same = kabsch(src, src + flow)
     np.testing.assert_allclose(same.R, fit.R, atol=1e-9)
+
+
+def test_neighbourhood_fits_from_sparse_moments_equal_the_gathered_fits(rng):
+    """kabsch_flow_neighbourhoods(points, flow, idx) is kabsch_flow(points[idx], flow[idx]) to
+    rounding, degenerate neighbourhoods (a line, one point repeated, a NaN) included, and keeps
+    a 1e-6 rad rotation of 1 cm neighbourhoods 1 m away to 1e-12."""
+    points = rng.uniform([-0.25, -0.4, 1.1], [0.25, 0.4, 1.3], size=(2000, 3))
+    rotvec = rng.normal(size=3) * 0.05
+    motion = Rotation.from_rotvec(rotvec).as_matrix()
+    flow = points @ (motion - np.eye(3)).T + 0.01 + rng.normal(0, 5e-4, points.shape)
+    line = np.outer(np.linspace(0, 0.01, 8), [1.0, 2.0, 3.0]) + 1.0
+    extra = np.r_[line, np.full((8, 3), 1.05), points[:7], [[np.nan, 1.0, 1.0]]]
+    points, flow = np.r_[points, extra], np.r_[flow, np.zeros_like(extra)]
+    n = 2000
+    for k in (16, 128):
+        idx = np.r_[knn_indices(points[:n], k), [np.resize(n + np.arange(8), k),
+                                                  np.resize(n + 8 + np.arange(8), k),
+                                                  np.resize(n + 16 + np.arange(8), k)]]
+        new = kabsch_flow_neighbourhoods(points, flow, idx)
+        old = kabsch_flow(points[idx], flow[idx])
+        np.testing.assert_array_equal(new.valid, old.valid)
+        assert new.valid[:n].all() and not new.valid[n:].any()
+        np.testing.assert_allclose(new.R, old.R, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(new.t, old.t, rtol=0, atol=1e-10)
+    clusters = 1.0 + 0.01 * rng.normal(size=(50, 16, 3))
+    tiny = rng.normal(size=(50, 3))
+    tiny *= 1e-6 / np.linalg.norm(tiny, axis=1, keepdims=True)
+    R = Rotation.from_rotvec(tiny).as_matrix()
+    moved = np.einsum("bij,bkj->bki", R - np.eye(3), clusters)
+    fit = kabsch_flow_neighbourhoods(clusters.reshape(-1, 3), moved.reshape(-1, 3),
+                                     np.arange(800).reshape(50, 16))
+    np.testing.assert_allclose(Rotation.from_matrix(fit.R).as_rotvec(), tiny, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="indices into the 800 points"):
+        kabsch_flow_neighbourhoods(clusters.reshape(-1, 3), clusters.reshape(-1, 3),
+                                   np.array([[0, 1, 800]]))
 
 
 def test_torch_in_torch_out_batched_shapes(rng):

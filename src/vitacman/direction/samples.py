@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from vitacman.geometry import kabsch_flow, knn_indices
+from vitacman.geometry import kabsch_flow_neighbourhoods, knn_indices
 
 
 class TransformSamples(NamedTuple):
@@ -53,5 +53,5 @@ def local_transform_samples(
                          f"{neighbours.shape}")
     else:
         idx = neighbours[centres, :k]
-    fit = kabsch_flow(np.take(points, idx, axis=0), np.take(flow, idx, axis=0))
+    fit = kabsch_flow_neighbourhoods(points, flow, idx)
     return TransformSamples(fit.R, fit.t, fit.valid, centres)

@@ -9,7 +9,13 @@ from vitacman.geometry.camera import (
     unproject_depth,
 )
 from vitacman.geometry.crop import part_window
-from vitacman.geometry.kabsch import KabschResult, kabsch, kabsch_flow, rigid_fit
+from vitacman.geometry.kabsch import (
+    KabschResult,
+    kabsch,
+    kabsch_flow,
+    kabsch_flow_neighbourhoods,
+    rigid_fit,
+)
 from vitacman.geometry.neighbors import knn_indices
 from vitacman.geometry.se3 import (
     apply_transform,
@@ -40,7 +46,8 @@ __all__ = [
     "JOINT_TYPES", "FrechetMean", "Intrinsics", "KabschResult", "VonMisesFisher",
     "apply_transform", "axis_angle_to_matrix", "direction_at_point", "exp_map", "fit_vmf",
     "frechet_mean_s2", "geodesic_distance", "invert_transform", "joint_direction",
-    "joint_transform", "kabsch", "kabsch_flow", "kappa_from_resultant", "knn_indices", "log_map",
+    "joint_transform", "kabsch", "kabsch_flow", "kabsch_flow_neighbourhoods",
+    "kappa_from_resultant", "knn_indices", "log_map",
     "make_transform", "mean_resultant_length", "normalize", "normals_from_depth",
     "normals_from_points", "part_window", "project_points", "rigid_fit", "sample_vmf", "skew",
     "unproject_depth", "vmf_log_density",
