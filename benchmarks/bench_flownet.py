@@ -9,7 +9,8 @@ second (forward + backward + AdamW on batches of `--batch` clouds, 8192 points e
 brute-force per-centroid loop on the same cloud, and the smoke training step
 (experiment=flownet_smoke: 1024 points, batch 8) with 1 against 2 intra-op threads (wall and
 process CPU seconds), measured in the same run, and the share of that step spent in each
-point operation.
+point operation; one pass of the tiny net at 1024 and 8192 points, and 256 clouds in one
+batch against batches of `BATCH_CLOUDS` (the flow predictor's).
 
     python benchmarks/bench_flownet.py [--points 8192] [--batch 4] [--threads N]
 """
@@ -23,8 +24,9 @@ import time
 
 import torch
 
-from _common import timed
+from _common import timed, timed_together
 from vitacman.config import compose
+from vitacman.models import flow_predictor
 from vitacman.models.flownet import build_flownet
 from vitacman.models.losses import vitacman_flow_loss
 from vitacman.models.pointnet2 import ball_query, farthest_point_sample, gather_points
@@ -67,6 +69,23 @@ def training_step(size: str, n: int, batch: int):
         opt.step()
 
     return step
+
+
+def clouds_in_batches(n_clouds: int, repeats: int) -> tuple[float, float]:
+    """Seconds for n_clouds clouds of 1024 points through the tiny net: as one batch, and in
+    batches of `flow_predictor.BATCH_CLOUDS` (what `network_flow` does), timed in turn."""
+    net = build_flownet(net_config("tiny")).eval()
+    points, normals, mask, _ = cloud(n_clouds, 1024)
+    step = flow_predictor.BATCH_CLOUDS
+
+    def batches(size):
+        with torch.no_grad():
+            for i in range(0, n_clouds, size):
+                net(points[i:i + size], normals[i:i + size], mask[i:i + size])
+
+    t = timed_together({"one": lambda: batches(n_clouds), "batched": lambda: batches(step)},
+                       max(1, repeats // 2))
+    return t["one"], t["batched"]
 
 
 def train_samples_per_s(size: str, n: int, batch: int, steps: int) -> float:
@@ -197,6 +216,16 @@ def main() -> None:
         results[size] = (ms, sps, mem)
         print(f"  {size:9s} {params / 1e6:6.2f} M params  inference {ms:8.1f} ms/cloud  "
               f"training {sps:6.2f} samples/s (batch {args.batch})  peak memory {mem:7.1f} MiB")
+    tiny = build_flownet(net_config("tiny")).eval()
+    inputs = {n_: cloud(1, n_)[:3] for n_ in (1024, 8192)}
+    with torch.no_grad():
+        one_pass = timed_together({n_: (lambda x=x: tiny(*x)) for n_, x in inputs.items()},
+                                  args.repeats)
+    print("  tiny net, one pass of one cloud: " + ", ".join(
+        f"{n_} points {1e3 * t:.0f} ms" for n_, t in one_pass.items()))
+    many, batched = clouds_in_batches(256, args.repeats)
+    print(f"  256 clouds of 1024 points (a view's 8 deals): one batch {many:.2f} s, batches of "
+          f"{flow_predictor.BATCH_CLOUDS} {batched:.2f} s (x{many / batched:.2f})")
     (t_ms, t_sps, t_mem), (p_ms, p_sps, p_mem) = results["tiny"], results["published"]
     print(f"  published / tiny: inference x{p_ms / t_ms:.2f}, training throughput "
           f"x{p_sps / t_sps:.2f}, memory x{p_mem / max(t_mem, 1e-9):.2f}")
