@@ -16,6 +16,10 @@ task_name: table_direction_cpu
 
 demo:
   root: ${paths.output_dir}/table_direction_cpu/seed${seed}
+  jobs: 2                      # two stages at once, one core each: the trainings (one thread
+                               # each) two by two, a study beside the last training, the tables
+                               # side by side; the same results as one at a time (not yet
+                               # timed whole: the 102 min above are jobs 1)
   assets:
     per_category: 10
     overrides: ["assets/storage_furniture=varied"]

@@ -20,8 +20,6 @@ task_name: table_direction_real
 
 demo:
   root: ${paths.output_dir}/table_direction_real/seed${seed}
-  jobs: 2                      # two stages at once (two trainings, the two studies, the two
-                               # tables): each a process of its own on one core
   assets:
     source: partnet_mobility
     partnet_dir: ${oc.env:VITACMAN_PARTNET_PUBLIC_DIR,${paths.root_dir}/../shared/assets/partnet_mobility_public}

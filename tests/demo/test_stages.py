@@ -313,3 +313,21 @@ def test_jobs_run_independent_stages_side_by_side_and_dependents_after(tmp_path,
         run_concurrently([bad, assets("late", "door", after=("bad",))], tmp_path, 2, False,
                          lambda line: None, True)
     assert not (tmp_path / "late").exists()
+
+
+def test_a_study_waits_for_its_own_nets_only_and_the_tables_for_every_net(tmp_path):
+    """select_<method> reads its own net(s): it starts once they are trained, beside the other
+    trainings (two jobs keep both cores busy); the tables read every net and every study."""
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+    from vitacman.demo.pipeline import demo_stages
+
+    cfg = compose("demo", ["experiment=table_direction_cpu", f"demo.root={tmp_path}",
+                           "demo.train.nets={flownet: 2}"])
+    stages = {s.name: s for s in demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)}
+    assert set(stages["select_vitacman"].after) == {"dataset", "train_flownet",
+                                                    "train_flownet_1"}
+    assert set(stages["select_no_normal"].after) == {"dataset", "train_flownet_no_normal"}
+    trained = {n for n in stages if n.startswith("train_")}
+    assert trained | {"select_vitacman", "select_no_normal"} <= set(stages["direction"].after)

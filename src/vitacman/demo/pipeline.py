@@ -62,7 +62,7 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
               ("manifest.json",), after=("assets",), title="Rendered dataset"),
     ]
     train_data, train_after = training_data(demo, seed, root, stages)
-    checkpoints = {}
+    checkpoints, trained_for = {}, {}  # method -> its checkpoint(s), its training stages
     for model in demo["train"]["models"]:
         if model not in METHOD_OF_MODEL:
             raise ValueError(f"demo.train.models: unknown model {model!r}; "
@@ -87,6 +87,7 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
             paths.append(root / name / "checkpoints" / "best.ckpt")
         checkpoints[METHOD_OF_MODEL[model]] = (str(paths[0]) if nets == 1
                                                else "[" + ",".join(map(str, paths)) + "]")
+        trained_for[METHOD_OF_MODEL[model]] = tuple(p.parent.parent.name for p in paths)
     trained = tuple(s.name for s in stages if s.entry_point == "train")
     overrides_of = {method: [f"eval.methods.{method}.checkpoint={ckpt}",
                              f"eval.methods.{method}.num_points={demo['train']['num_points']}",
@@ -104,7 +105,9 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
             (f"seed={seed}", f"hparams_search={search}",
              f"eval.dataset={dataset / 'manifest.json'}", *overrides_of[method],
              *_listed(demo["select"]["overrides"])),
-            ("optimization_results.yaml", "study.md"), after=("dataset", *trained),
+            # its own net(s) only: a study starts as soon as they are trained, beside the
+            # other trainings
+            ("optimization_results.yaml", "study.md"), after=("dataset", *trained_for[method]),
             title=f"Estimator settings of {method}, chosen on val", multirun=True))
         studies.append(name)
     winners = ",".join(str(root / name / "optimization_results.yaml") for name in studies)
