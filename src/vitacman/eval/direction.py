@@ -132,7 +132,7 @@ class SharedNeighbours:
 
     def kwargs(self, estimator) -> dict:
         """`estimate_many`'s keyword arguments for this estimator: the shared search or none."""
-        if not self.k or not isinstance(estimator, VitacmanEstimator) or self.k < 3:
+        if self.k < 3 or not isinstance(estimator, VitacmanEstimator):
             return {}
         if self.neighbours is None:
             self.neighbours = knn_indices(self.points.astype(np.float64), self.k)
