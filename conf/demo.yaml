@@ -56,6 +56,8 @@ demo:
     overrides: []
   direction:                   # vitacman-eval eval=direction
     overrides: [eval.diagnose_flow=true]
+    shards: 1                  # > 1: that many processes side by side, each a contiguous block
+                               # of the views, merged into one table (the same as one process)
   direction_extra:             # the direction table on these categories of the test split
     categories: []             # (e.g. [box, kitchen_pot]: outside the eight); []: no stage
     overrides: []

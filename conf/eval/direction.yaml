@@ -30,6 +30,10 @@ protocol:
   pairing_min_ratio: 0.8  # share of the handle on its part's mask (perception's pairing rule)
   max_view_angle_deg: 75.0  # opening direction at the centroid vs. the direction to the camera
 progress: true
+shard: 0                  # this job's shard: a contiguous block of the split's views ...
+num_shards: 1             # ... out of this many; a multirun of the shards is merged at its end
+                          # into one table (the same as unsharded): -m eval.num_shards=2
+                          # 'eval.shard=range(2)' hydra/launcher=joblib
 max_points: null          # each view cut to at most this many points (seeded) before scoring;
                           # null: all of them (the dataset's dataset.max_points)
 only_main: false          # true: score the main table's samples only (studies: the objective)

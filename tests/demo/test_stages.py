@@ -331,3 +331,24 @@ def test_a_study_waits_for_its_own_nets_only_and_the_tables_for_every_net(tmp_pa
     assert set(stages["select_no_normal"].after) == {"dataset", "train_flownet_no_normal"}
     trained = {n for n in stages if n.startswith("train_")}
     assert trained | {"select_vitacman", "select_no_normal"} <= set(stages["direction"].after)
+
+
+def test_the_held_out_table_in_shards_is_one_multirun_stage(tmp_path):
+    """demo.direction.shards=2: the direction stage runs its two shards side by side (a
+    joblib multirun in its folder, merged there into one table); 1 (default): one process."""
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+    from vitacman.demo.pipeline import demo_stages
+
+    def direction(*overrides):
+        cfg = compose("demo", ["experiment=table_direction_cpu", f"demo.root={tmp_path}",
+                               *overrides])
+        (stage,) = [s for s in demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)
+                    if s.name == "direction"]
+        return stage
+
+    one, two = direction(), direction("demo.direction.shards=2")
+    assert not one.multirun and not any("shard" in o for o in one.overrides)
+    assert two.multirun and {"eval.shard=range(2)", "eval.num_shards=2",
+                             "hydra/launcher=joblib"} <= set(two.overrides)

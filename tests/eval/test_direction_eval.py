@@ -146,6 +146,44 @@ def test_methods_from_config_and_the_cli(test_split, tmp_path):
     assert "Traceback" not in missing.stderr
 
 
+def test_a_run_in_shards_merges_into_the_same_table_as_one_process(test_split, tmp_path):
+    """-m eval.num_shards=2 'eval.shard=range(2)' (joblib: side by side): each shard a
+    contiguous block of the views; merged at the multirun's end into the outputs of one
+    unsharded run, sample for sample. A missing shard stops the merge with a clear error."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+
+    manifest = Path(test_split.shards[0]).parent.parent / "manifest.json"
+    common = [f"eval.dataset={manifest}", "eval.reference=oracle", "eval.progress=false",
+              "eval.protocol.min_handle_pixels=1", "eval.methods.oracle.estimator.k=24"]
+    cli = str(Path(sys.executable).parent / "vitacman-eval")
+    whole = subprocess.run([cli, *common, f"hydra.run.dir={tmp_path / 'whole'}"],
+                           capture_output=True, text=True, timeout=300)
+    assert whole.returncode == 0, whole.stderr[-2000:]
+    sweep = tmp_path / "sharded"
+    sharded = subprocess.run([cli, "-m", *common, "eval.num_shards=2", "eval.shard=range(2)",
+                              "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+                              f"hydra.sweep.dir={sweep}"],
+                             capture_output=True, text=True, timeout=300)
+    assert sharded.returncode == 0, sharded.stderr[-2000:]
+    parts = [json.loads((sweep / str(i) / "results.json").read_text())["parts"] for i in (0, 1)]
+    assert all(parts) and sum(parts) == json.loads((sweep / "results.json").read_text())["parts"]
+    assert (sweep / "per_sample.csv").read_text() == (tmp_path / "whole" / "per_sample.csv"
+                                                      ).read_text()
+    merged, one = (json.loads(p.read_text()) for p in (sweep / "results.json",
+                                                         tmp_path / "whole" / "results.json"))
+    assert merged["grasps"] == one["grasps"] and merged["stress_sets"] == one["stress_sets"]
+    assert merged["num_shards"] == 2 and one["num_shards"] == 1
+    assert (sweep / "table.md").read_text() == (tmp_path / "whole" / "table.md").read_text()
+    shutil.rmtree(sweep / "1")
+    with pytest.raises(ValueError, match=r"got shards \[0\] of 2"):
+        ev.merge_shards([sweep / "0"], tmp_path / "again")
+    with pytest.raises(ValueError, match="eval.shard=2 must be in"):
+        ev.shard_views(10, 2, 2)
+
+
 def test_seed_multirun_is_aggregated(test_split, tmp_path):
     import json
     import subprocess

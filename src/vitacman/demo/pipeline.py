@@ -112,12 +112,14 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
         studies.append(name)
     winners = ",".join(str(root / name / "optimization_results.yaml") for name in studies)
     chosen = [f"eval.hparams_from=[{winners}]"] if studies else []
+    shards = int(demo["direction"].get("shards") or 1)  # the held-out table's shards
     stages.append(Stage(
         "direction", "eval",
         (f"seed={seed}", "eval=direction", f"eval.dataset={dataset / 'manifest.json'}",
-         *method_overrides, *chosen, *_listed(demo["direction"]["overrides"])),
+         *method_overrides, *chosen, *_listed(demo["direction"]["overrides"]),
+         *shard_overrides(shards)),
         ("results.json", "table.md", "violin.png"), after=("dataset", *trained, *studies),
-        title="Direction estimation on held-out categories"))
+        title="Direction estimation on held-out categories", multirun=shards > 1))
     extra = demo.get("direction_extra") or {}
     if extra.get("categories"):  # categories outside the paper's eight: their own table
         stages.append(Stage(
@@ -188,6 +190,13 @@ def assets_stage(assets: Mapping, seed: int, root: Path) -> Stage:
                  ("index.json",), title=title)
 
 
+def shard_overrides(shards: int) -> list[str]:
+    """A stage as a multirun of `shards` shards side by side (joblib, one process each),
+    merged into one table at its end; none for one shard."""
+    return ([f"eval.shard=range({shards})", f"eval.num_shards={shards}",
+             "hydra/launcher=joblib", f"hydra.launcher.n_jobs={shards}"] if shards > 1 else [])
+
+
 def rollout_stages(rollout: Mapping, seed: int, index: Path, split: str,
                    method_overrides: Sequence[str], after: Sequence[str],
                    prefix: str = "") -> list[Stage]:
@@ -201,9 +210,7 @@ def rollout_stages(rollout: Mapping, seed: int, index: Path, split: str,
     variants = {"": [], **{f"_{k}": v for k, v in (rollout.get("variants") or {}).items()}}
     stages = []
     for suffix, extra in variants.items():
-        sharding = ([f"eval.shard=range({shards})", f"eval.num_shards={shards}",
-                     "hydra/launcher=joblib", f"hydra.launcher.n_jobs={shards}"]
-                    if shards > 1 else [])
+        sharding = shard_overrides(shards)
         stages.append(Stage(
             f"{prefix}{rollout.get('name', 'rollout')}{suffix}", "eval",
             (f"seed={seed}", "eval=rollout", f"eval.assets_index={index}",

@@ -122,9 +122,9 @@ def write_study(sweep: Path) -> None:
 
 
 class AggregateSeeds(Callback):
-    """Hydra callback at the end of a multirun: an Optuna study's study.md; rollout shards
-    merged into one table (vitacman.eval.rollout.merge_runs); else every job's results.json
-    aggregated over seeds."""
+    """Hydra callback at the end of a multirun: an Optuna study's study.md; direction or
+    rollout shards merged into one table (vitacman.eval.direction.merge_shards,
+    vitacman.eval.rollout.merge_runs); else every job's results.json aggregated over seeds."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
         sweep = Path(config.hydra.sweep.dir)
@@ -133,6 +133,12 @@ class AggregateSeeds(Callback):
             return
         if "optuna" in str(config.hydra.sweeper.get("_target_", "")):
             write_study(sweep)
+            return
+        if all((f.parent / "records.pkl").is_file() for f in files):  # direction shards
+            from vitacman.eval.direction import merge_shards
+
+            for label, out in merge_shards([f.parent for f in files], sweep).items():
+                print(f"merged the direction shards of {label or 'the sweep'} into {out}")
             return
         if all("rollouts" in json.loads(f.read_text()) for f in files):
             from vitacman.eval.rollout import merge_runs

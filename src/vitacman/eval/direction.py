@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import io
+import pickle
 import time
 import zlib
 from collections.abc import Iterator, Mapping
@@ -42,6 +43,7 @@ from vitacman.eval.plots import binned_error_plot, scatter_panels, violin_plot
 from vitacman.eval.protocol import MAIN, REASONS, Protocol, paired_handle_pixels, view_angle_deg
 from vitacman.eval.selection import selected_params
 from vitacman.eval.stats import paired_test, stars, summarize
+from vitacman.eval.sweeps import sweep_label
 from vitacman.geometry import joint_direction, knn_indices
 
 GRASPS = ("centroid", "handle")
@@ -85,12 +87,22 @@ def subsample_view(view: Mapping, max_points: int, seed: int | list[int]) -> Map
     return out
 
 
+def shard_views(n_views: int, shard: int, num_shards: int) -> range:
+    """The views of shard `shard` of `num_shards`: a contiguous block of the split's order, so
+    that the shards' records, joined in shard order, are the records of one whole run."""
+    if not 0 <= shard < num_shards:
+        raise ValueError(f"eval.shard={shard} must be in [0, eval.num_shards={num_shards})")
+    return range(n_views * shard // num_shards, n_views * (shard + 1) // num_shards)
+
+
 def part_items(dataset: ViewDataset, protocol: Protocol, max_points: int | None = None,
-               seed: int = 0) -> Iterator[tuple[Mapping, int, dict[int, int]]]:
+               seed: int = 0, views: range | None = None
+               ) -> Iterator[tuple[Mapping, int, dict[int, int]]]:
     """(view, k, the view's paired handle pixels {part: pixels}) for every movable part k with
     at least one point in the view's cloud; `max_points`: each view cut to that many points
-    first (`subsample_view`, seeded by `seed` and the view's id: `view_seed`)."""
-    for i in range(len(dataset)):
+    first (`subsample_view`, seeded by `seed` and the view's id: `view_seed`); `views`: only
+    these views (`shard_views`), else all."""
+    for i in views if views is not None else range(len(dataset)):
         view = dataset[i]
         if max_points is not None:
             view = subsample_view(view, max_points, view_seed(seed, view["sample_id"]))
@@ -141,7 +153,7 @@ class SharedNeighbours:
 
 def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol | None = None,
                 progress: bool = True, diagnose_flow: bool = False, only_main: bool = False,
-                max_points: int | None = None, seed: int = 0
+                max_points: int | None = None, seed: int = 0, views: range | None = None
                 ) -> tuple[list[dict], dict[str, float]]:
     """Per (view, part) records with the protocol's attributes (semantic class, points, handle
     pixels, view angle at the centroid, `set`: "main" or the exclusion reason) and, for each
@@ -149,10 +161,11 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
     ({method: {"flow": s, "estimate": s}}: its network passes or flow lookup, its estimator).
     `diagnose_flow`: also `flow`: {network method: `flow_stats` against the true flow};
     `only_main`: estimate on the main table's samples only (the others are listed, not scored:
-    a study's objective reads the main table alone); `max_points`: see `part_items`."""
+    a study's objective reads the main table alone); `max_points`, `views`: see
+    `part_items`."""
     protocol = protocol or Protocol()
     records, seconds = [], {m.name: {"flow": 0.0, "estimate": 0.0} for m in methods}
-    for view, k, handles in tqdm(part_items(dataset, protocol, max_points, seed),
+    for view, k, handles in tqdm(part_items(dataset, protocol, max_points, seed, views),
                                  desc="direction eval",
                                  unit="part", disable=not progress):
         movable = view["movable"] == k
@@ -486,16 +499,21 @@ def run_eval(cfg, out_dir: Path) -> str:
     dataset = open_split(Path(cfg.eval.dataset), cfg.eval.split, cfg.eval.get("categories"))
     names = [m.name for m in methods]
     reference = cfg.eval.reference if cfg.eval.reference in names else None
+    shard, num_shards = int(cfg.eval.get("shard", 0)), int(cfg.eval.get("num_shards", 1))
+    views = shard_views(len(dataset), shard, num_shards)
     start = time.perf_counter()
     records, seconds = run_methods(dataset, methods, protocol, bool(cfg.eval.progress),
                                    bool(cfg.eval.get("diagnose_flow", False)),
                                    bool(cfg.eval.get("only_main", False)),
-                                   cfg.eval.get("max_points"), int(cfg.seed))
+                                   cfg.eval.get("max_points"), int(cfg.seed), views)
     seconds["total"] = time.perf_counter() - start  # incl. reading views, protocol, diagnosis
-    results = {**analyse(records, names, reference, protocol), "seconds": seconds,
-               "parts": len(records),
-               "hparams": selected_params(list(cfg.eval.get("hparams_from") or []))}
-    paths = write_outputs(out_dir, records, results, names, skipped)
+    run = {"names": names, "reference": reference, "protocol": protocol, "skipped": skipped,
+           "hparams": selected_params(list(cfg.eval.get("hparams_from") or [])),
+           "shard": shard, "num_shards": num_shards}
+    if num_shards > 1:  # the records, for the merge at the multirun's end (merge_shards)
+        write_bytes_atomic(out_dir / SHARD_RECORDS, pickle.dumps({**run, "records": records,
+                                                                  "seconds": seconds}))
+    results, paths = write_run(out_dir, records, seconds, run)
     for logger in (instantiate(c) for c in (cfg.get("logger") or {}).values()):
         logger.log_metrics(metrics_for_logger(results))
         logger.save()
@@ -504,6 +522,45 @@ def run_eval(cfg, out_dir: Path) -> str:
             + f"\nvitacman-eval: {len(records)} parts, {counts[MAIN]} in the main table; "
             + time_line(seconds) + f"; outputs in {out_dir}: "
             + ", ".join(p.name for p in paths.values()))
+
+
+SHARD_RECORDS = "records.pkl"  # a shard's records (eval.num_shards > 1), merged at the end
+
+
+def write_run(out_dir: Path, records: list[dict], seconds: dict, run: Mapping
+              ) -> tuple[dict, dict[str, Path]]:
+    """Analyse the records of a run (or of its merged shards) and write its outputs."""
+    results = {**analyse(records, run["names"], run["reference"], run["protocol"]),
+               "seconds": seconds, "parts": len(records), "hparams": run["hparams"],
+               "shard": run["shard"], "num_shards": run["num_shards"]}
+    return results, write_outputs(out_dir, records, results, run["names"], run["skipped"])
+
+
+def merge_shards(folders: list[Path], out_dir: Path) -> dict[str, Path]:
+    """The shards of direction runs (their records.pkl) merged into one run's outputs, one per
+    label (`sweep_label`): in out_dir (one label) or out_dir/<label> (several); the same
+    outputs as the run unsharded (shards are contiguous blocks of views). ValueError when a
+    label's shards are not shards 0 .. n-1 of n. Returns {label: folder}."""
+    groups: dict[str, list[dict]] = {}
+    for folder in folders:
+        groups.setdefault(sweep_label(folder), []).append(
+            pickle.loads((Path(folder) / SHARD_RECORDS).read_bytes()))
+    written = {}
+    for label, shards in sorted(groups.items()):
+        shards.sort(key=lambda part: part["shard"])
+        n = shards[0]["num_shards"]
+        if [part["shard"] for part in shards] != list(range(n)):
+            raise ValueError(f"direction shards of {label or 'the sweep'}: got shards "
+                             f"{[part['shard'] for part in shards]} of {n}; all of 0..{n - 1} "
+                             "are needed")
+        seconds = {name: {key: sum(part["seconds"][name][key] for part in shards)
+                          for key in ("flow", "estimate")} for name in shards[0]["names"]}
+        seconds["total"] = max(part["seconds"]["total"] for part in shards)  # side by side
+        records = [r for part in shards for r in part["records"]]
+        target = Path(out_dir) if len(groups) == 1 else Path(out_dir) / label.replace("/", "_")
+        write_run(target, records, seconds, {**shards[0], "shard": None})
+        written[label] = target
+    return written
 
 
 def time_line(seconds: dict) -> str:

@@ -47,6 +47,7 @@ from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
 from vitacman.eval.plots import opening_scatter_plot, success_rate_plot
 from vitacman.eval.protocol import MAIN, Protocol, paired_handle_pixels, view_angle_deg
 from vitacman.eval.stats import wilson_interval
+from vitacman.eval.sweeps import sweep_label
 from vitacman.geometry import axis_angle_to_matrix, joint_direction
 from vitacman.perception import grasp_for_part, load_gripper_config
 from vitacman.sim import (
@@ -421,16 +422,6 @@ def write_outputs(records: list[dict], header: Mapping, out_dir: Path) -> list[P
                                                 if r["controller"] == c]))
                                   for c in controllers if c not in DIRECTION_FREE},
                                  out_dir / "opening_vs_error.png")]
-
-
-def sweep_label(folder: Path) -> str:
-    """A multirun job's overrides without its shard (`.hydra/overrides.yaml`), joined by
-    commas: the jobs with one label are the shards of one table."""
-    from omegaconf import OmegaConf
-
-    file = Path(folder) / ".hydra" / "overrides.yaml"
-    overrides = OmegaConf.to_container(OmegaConf.load(file)) if file.is_file() else []
-    return ",".join(o for o in overrides if not o.startswith(("eval.shard=", "eval.num_shards=")))
 
 
 def merge_runs(folders: list[Path], out_dir: Path) -> dict[str, Path]:
