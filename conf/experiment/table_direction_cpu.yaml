@@ -37,5 +37,6 @@ demo:
     overrides: [eval.max_points=4096, eval.progress=false]
   direction:
     overrides: [eval.diagnose_flow=true, eval.max_points=4096]
+    shards: 2                  # its two halves side by side, merged into one table
   partnet:
     overrides: [eval.diagnose_flow=true, eval.max_points=4096]
