@@ -334,8 +334,9 @@ def test_a_study_waits_for_its_own_nets_only_and_the_tables_for_every_net(tmp_pa
 
 
 def test_the_held_out_table_in_shards_is_one_multirun_stage(tmp_path):
-    """demo.direction.shards=2: the direction stage runs its two shards side by side (a
-    joblib multirun in its folder, merged there into one table); 1 (default): one process."""
+    """demo.direction.shards=2 (table_direction_cpu's): the direction stage runs its two shards
+    side by side (a joblib multirun in its folder, merged there into one table); 1 (the demo's
+    default): one process."""
     from omegaconf import OmegaConf
 
     from vitacman.config import compose
@@ -348,7 +349,7 @@ def test_the_held_out_table_in_shards_is_one_multirun_stage(tmp_path):
                     if s.name == "direction"]
         return stage
 
-    one, two = direction(), direction("demo.direction.shards=2")
+    one, two = direction("demo.direction.shards=1"), direction()
     assert not one.multirun and not any("shard" in o for o in one.overrides)
     assert two.multirun and {"eval.shard=range(2)", "eval.num_shards=2",
                              "hydra/launcher=joblib"} <= set(two.overrides)
