@@ -37,8 +37,9 @@ def check_density(path: Path, num_points: int | None) -> int:
 # the latest prediction of each net, for methods that share one net on the same part
 _MEMO: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
 _LAST: dict[tuple, dict[tuple[str, int, int], np.ndarray]] = {}
-# clouds per forward pass: larger batches are memory-bound on a CPU (470 clouds of 1024 points,
-# a 1920x1080 capture's part at 8 passes, took 1.9x as long in one batch as in batches of 64)
+# clouds per forward pass: larger batches are memory-bound on a CPU (256 clouds of 1024 points
+# took 1.5x as long in one batch as in batches of 64 on one thread; a 1920x1080 capture's part
+# at 8 passes is 470 clouds; benchmarks/bench_flownet.py)
 BATCH_CLOUDS = 64
 # geometry_key -> (points array, deal indices, FlowNet.geometry of each batch): the latest
 # clouds' point operations, shared by every net of that key (the parts of a view, the methods
