@@ -4,6 +4,8 @@
 #   vitacman-eval eval=rollout eval.grasp=handle                # ground-truth handle grasp
 #   vitacman-eval -m eval=rollout eval.num_shards=4 'eval.shard=range(4)'   # shards by object
 #   vitacman-eval eval=rollout eval.methods.vitacman.checkpoint=.../best.ckpt   # learned methods
+#   vitacman-eval eval=rollout eval.perception.enabled=true \
+#       eval.perception.detector.checkpoint=.../best.ckpt    # end to end from the rendered view
 defaults:
   - /method@methods.flowbot3d: flowbot3d      # direction methods (network ones need checkpoints,
   - /method@methods.normal_only: normal_only  #  else they are listed as not run)
@@ -41,6 +43,19 @@ camera:                     # vitacman.sim.CameraSampling of the view (one per p
 view:                       # vitacman.sim.ViewSettings of the rendered view
   max_points: 16384
   min_visible_points: 100
+perception:                 # end to end (vitacman.eval.perceived): each part again, its masks
+  enabled: false            #  from the view's colour and depth: rows e2e:<method>
+  methods: [vitacman]       # the direction methods rolled out end to end (learned: checkpoints)
+  detector:                 # a detector config (conf/detector/): learned with checkpoint, or
+    name: learned           #  ground_truth (boxes of the part-id images: the masks alone)
+    checkpoint: null        # vitacman-train model=detector ... best.ckpt
+  mask:                     # the mask stage (conf/mask/): region, or sam2 with sam2.checkpoint
+    name: region
+  match_iou: 0.5            # a detected part is the part at this mask IoU
+  handle_overlap: 0.5       # a paired handle is the part's with this share on its true handle
+  handle_tolerance: 0.015   # m: a grasp point farther from the true handle is off it
+  min_pair_ratio: 0.8       # the pairing's accepted handle overlap (vitacman-infer's)
+  direction_too_far_deg: 60 # a failed rollout that began farther off fails at the direction
 gif:
   enabled: true             # rollout.gif of the first tacman rollout: the scene and both pads'
   width: 640                #  markers with their displacement arrows (x5), this many pixels for

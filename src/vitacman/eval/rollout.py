@@ -44,6 +44,7 @@ from vitacman.assets.index import read_index
 from vitacman.control import Recorder, RolloutConfig, RolloutWorld, handle_grasp, run_rollout
 from vitacman.control.physics import centre_of_mass
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
+from vitacman.eval.perceived import LINKS, Perception, PerceptionSettings, failed_link
 from vitacman.eval.plots import opening_scatter_plot, success_rate_plot
 from vitacman.eval.protocol import MAIN, Protocol, paired_handle_pixels, view_angle_deg
 from vitacman.eval.stats import wilson_interval
@@ -61,14 +62,21 @@ from vitacman.sim import (
     sample_cameras,
 )
 
-COLUMNS = ["object_id", "category", "part", "joint_type", "hinge", "set", "method",
-           "controller", "success", "reason", "initial_error_deg", "opening",
+COLUMNS = ["object_id", "category", "part", "joint_type", "hinge", "set", "perception",
+           "method", "controller", "success", "reason", "link", "perception_flag",
+           "detection_iou", "handle_overlap", "initial_error_deg", "opening",
            "opening_fraction", "target", "steps", "sim_time", "wall_time", "max_shear_mm",
            "max_twist_deg", "max_force", "recoveries", "markers"]
 #: controllers whose rollout does not depend on the initial direction: run once per part
 DIRECTION_FREE = ("oracle",)
 #: the method name of a direction-free controller's rollout
 ANY_DIRECTION = "any"
+#: the prefix of the end-to-end rows' method names (eval.perception), and the perception of
+#: the others
+E2E, GROUND_TRUTH = "e2e:", "ground_truth"
+#: without eval.perception: a failed rollout that began farther off than this (deg) fails at
+#: the direction (vitacman.eval.perceived.failed_link)
+DIRECTION_TOO_FAR = PerceptionSettings().direction_too_far_deg
 #: eval keys that do not change a part's rollouts (left out of the resume key)
 NOT_IN_KEY = ("progress", "shard", "num_shards", "max_parts", "gif", "name")
 
@@ -174,8 +182,9 @@ def initial_directions(view: Mapping, part_id: int, grasp_cam: np.ndarray, metho
 
 def run_part(world: RolloutWorld, part_id: int, cfg: Mapping, methods: list, gripper_cfg,
              rcfg: RolloutConfig, rng: np.random.Generator, recorder: Recorder | None,
-             protocol: Protocol) -> list[dict]:
-    """Every (direction source, controller) rollout of one part: records for per_rollout.csv."""
+             protocol: Protocol, perception: Perception | None = None) -> list[dict]:
+    """Every (direction source, controller) rollout of one part: records for per_rollout.csv;
+    with `perception`, the end-to-end rows too (`_perceived_rollouts`)."""
     model = world.model
     gripper, settings, home = gripper_cfg
     qpos = closed_state(model)
@@ -222,20 +231,37 @@ def run_part(world: RolloutWorld, part_id: int, cfg: Mapping, methods: list, gri
     free = [c for c in cfg["controllers"] if c in DIRECTION_FREE]
     if free:  # the direction is not read: the truth
         directions[ANY_DIRECTION] = (None, reason) if reason else (truth, "")
-    records = []
     base = {"object_id": model.object_id, "category": model.category, "part": part_id,
             "joint_type": part.joint_type, "hinge": hinge_side(world, part_id, sign),
-            "set": where}
+            "set": where, "perception": GROUND_TRUTH}
+    hand = (T_world_hand, width)
+    records = _rollouts(world, part_id, base, directions, cfg["controllers"], hand, rcfg,
+                        gripper, recorder)
+    if perception is not None and view is not None and where != "too_few_points":
+        records += _perceived_rollouts(world, part_id, base, view, methods, cfg, perception,
+                                       gripper_cfg, rcfg, T_world_cam)
+    too_far = perception.settings.direction_too_far_deg if perception else DIRECTION_TOO_FAR
+    for r in records:
+        r["link"] = failed_link(r, too_far)
+    return records
+
+
+def _rollouts(world: RolloutWorld, part_id: int, base: dict, directions: dict,
+              controllers: list[str], hand: tuple, rcfg: RolloutConfig, gripper,
+              recorder: Recorder | None, extra: Mapping | None = None) -> list[dict]:
+    """Every (direction source, controller) rollout of one part from the grasp `hand`
+    (T_world_hand, width); records for per_rollout.csv, each with `extra`'s columns."""
+    records = []
     for name, (direction, why) in directions.items():
-        for controller in cfg["controllers"]:
+        for controller in controllers:
             if (name == ANY_DIRECTION) != (controller in DIRECTION_FREE):
                 continue
-            row = {**base, "method": name, "controller": controller}
+            row = {**base, **(extra or {}), "method": name, "controller": controller}
             if direction is None:
                 records.append({**row, "success": False, "reason": why})
                 continue
             record_this = recorder is not None and controller == "tacman" and not recorder.frames
-            result = run_rollout(world, part_id, T_world_hand, width, direction, controller,
+            result = run_rollout(world, part_id, hand[0], hand[1], direction, controller,
                                  rcfg, gripper, recorder if record_this else None)
             r = result.as_dict()
             records.append({**row, **{k: r[k] for k in COLUMNS if k in r and k not in row},
@@ -244,8 +270,44 @@ def run_part(world: RolloutWorld, part_id: int, cfg: Mapping, methods: list, gri
     return records
 
 
-def direction_names(methods: list, angles) -> list[str]:
-    return [m.name for m in methods] + [f"oracle_rotated_{a:g}" for a in angles]
+def _perceived_rollouts(world: RolloutWorld, part_id: int, base: dict, view: Mapping,
+                        methods: list, cfg: Mapping, perception: Perception, gripper_cfg,
+                        rcfg: RolloutConfig, T_world_cam: np.ndarray) -> list[dict]:
+    """The end-to-end rows of one part (methods `e2e:<name>` of eval.perception.methods): the
+    grasp and every direction from the perceived masks (vitacman.eval.perceived), rolled out
+    under every controller that reads the direction."""
+    gripper, settings, home = gripper_cfg
+    seen = perception.perceive(view, part_id, gripper, home, settings)
+    chosen = [m for m in methods if m.name in cfg["perception"]["methods"]]
+    directions = {}
+    for method in chosen:
+        if seen.reason:
+            directions[E2E + method.name] = (None, seen.reason)
+            continue
+        cloud = {"points": view["points"], "normals": view["normals"],
+                 "movable": seen.movable.astype(np.int16), "pixels": view["pixels"]}
+        try:
+            d, info = method.estimator.estimate(view["points"], view["normals"], seen.movable,
+                                                method.flow(cloud, 1), seen.grasp.grasp_point)
+            directions[E2E + method.name] = (
+                (T_world_cam[:3, :3] @ np.asarray(d, np.float64), "") if info["valid"]
+                else (None, f"direction: {info['reason']}"))
+        except ValueError as err:
+            directions[E2E + method.name] = (None, f"direction: bad input: {err}")
+    hand = ((T_world_cam @ seen.grasp.T_cam_gripper, seen.grasp.width) if seen.grasp
+            else (None, np.nan))
+    extra = {"perception": perception.name, "perception_flag": seen.flag,
+             "detection_iou": seen.iou, "handle_overlap": seen.handle_overlap}
+    steered = [c for c in cfg["controllers"] if c not in DIRECTION_FREE]
+    return _rollouts(world, part_id, base, directions, steered, hand, rcfg, gripper, None,
+                     extra)
+
+
+def direction_names(methods: list, angles, end_to_end=()) -> list[str]:
+    """The direction sources of the table's rows: the methods, the rotated truths, then the
+    end-to-end rows of the methods named in `end_to_end`."""
+    return ([m.name for m in methods] + [f"oracle_rotated_{a:g}" for a in angles]
+            + [E2E + m.name for m in methods if m.name in end_to_end])
 
 
 def _rate_cell(rows: list[dict]) -> dict:
@@ -283,10 +345,50 @@ def _stats(values: list[float]) -> dict:
             if values else {"mean": None, "median": None})
 
 
+def _links(rows: list[dict]) -> dict[str, int]:
+    """Failures by their first failing link (`vitacman.eval.perceived.LINKS` order)."""
+    links: dict[str, int] = {}
+    for r in rows:
+        if not r["success"]:
+            links[r.get("link") or "other"] = links.get(r.get("link") or "other", 0) + 1
+    return {k: links[k] for k in sorted(links, key=lambda k: (k not in LINKS,
+                                                              LINKS.index(k) if k in LINKS
+                                                              else 0, k))}
+
+
+def end_to_end_cell(rows: list[dict], method: str, controller: str) -> dict:
+    """An end-to-end row (`e2e:<m>` under `controller`) against its reference, the same
+    method and controller with the ground-truth masks, part by part: both rows' successes, the
+    parts only one of them opened and the two-sided exact McNemar p of the difference."""
+    def by_part(name: str) -> dict:
+        return {(r["object_id"], r["part"]): bool(r["success"]) for r in rows
+                if r["method"] == name and r["controller"] == controller}
+
+    e2e, reference = by_part(method), by_part(method[len(E2E):])
+    common = sorted(set(e2e) & set(reference))
+    only_e2e = sum(e2e[k] and not reference[k] for k in common)
+    only_reference = sum(reference[k] and not e2e[k] for k in common)
+    p = None
+    if common:
+        from scipy.stats import binomtest
+
+        p = (float(binomtest(min(only_e2e, only_reference), only_e2e + only_reference).pvalue)
+             if only_e2e + only_reference else 1.0)
+    n = len(common)
+    return {"reference": f"{method[len(E2E):]}/{controller}", "parts": n,
+            "e2e_successes": sum(e2e[k] for k in common),
+            "reference_successes": sum(reference[k] for k in common),
+            "only_e2e": only_e2e, "only_reference": only_reference,
+            "difference": ((only_e2e - only_reference) / n) if n else None, "mcnemar_p": p,
+            "links": _links([r for r in rows if r["method"] == method
+                             and r["controller"] == controller])}
+
+
 def _outcome_stats(rows: list[dict]) -> dict:
-    """Failure reasons, recoveries (rollouts that ran) and time to success (s) of `rows`."""
+    """Failure reasons and first failing links, recoveries (rollouts that ran) and time to
+    success (s) of `rows`."""
     done = [r for r in rows if "opening_fraction" in r]
-    return {"failure_reasons": _reasons(rows),
+    return {"failure_reasons": _reasons(rows), "failure_links": _links(rows),
             "recoveries": _stats([r["recoveries"] for r in done]),
             "time_to_success_s": _stats([r["sim_time"] for r in rows if r["success"]])}
 
@@ -319,11 +421,14 @@ def summarise(records: list[dict], methods: list[str], controllers: list[str],
     edges = np.asarray(bins_deg, float)
     curves = {}
     for c in controllers:
-        mine = [r for r in scored if r["controller"] == c]
+        mine = [r for r in scored if r["controller"] == c
+                and r.get("perception", GROUND_TRUTH) == GROUND_TRUTH]
         curves[c] = _curve(mine, edges)
         for jt in sorted({r["joint_type"] for r in mine}):
             curves[f"{c}/{jt}"] = _curve([r for r in mine if r["joint_type"] == jt], edges)
     return {"table": table, "success_vs_error": {"bins_deg": edges.tolist(), "curves": curves},
+            "end_to_end": {key: end_to_end_cell(scored, key.split("/")[0], key.split("/")[1])
+                           for key in table if key.startswith(E2E)},
             "by_controller": {c: _controller_stats([r for r in scored if r["controller"] == c])
                               for c in controllers},
             "sets": {k: len(v) for k, v in sorted(sets.items())}}
@@ -332,6 +437,10 @@ def summarise(records: list[dict], methods: list[str], controllers: list[str],
 def _cell(s: dict) -> str:
     return ("–" if not s["n"] else f"{100 * s['rate']:.0f}% ({100 * s['wilson_low']:.0f}–"
             f"{100 * s['wilson_high']:.0f}) {s['successes']}/{s['n']}")
+
+
+def _share(k: int, n: int) -> str:
+    return f"{100 * k / n:.0f}% ({k})" if n else "–"
 
 
 def markdown_table(summary: dict, methods: list[str], controllers: list[str],
@@ -371,6 +480,21 @@ def markdown_table(summary: dict, methods: list[str], controllers: list[str],
         lines.append(f"| {c} | {st['rollouts']} | {why} | "
                      + ("–" if rec is None else f"{rec:.1f}") + " | "
                      + ("–" if t is None else f"{t:.1f}") + " |")
+    if summary.get("end_to_end"):
+        lines += ["", "### End to end from the rendered view, against the ground-truth masks",
+                  "", "Part by part (main set): the end-to-end row's successes, its reference's "
+                  "(the same direction method and controller on the simulator's part masks), "
+                  "the parts only one opened, the exact McNemar p, and the end-to-end "
+                  "failures by their first failing link.", "",
+                  "| row | parts | end to end | ground-truth masks | only e2e / only reference "
+                  "| McNemar p | failures by first link |", "|---|---|---|---|---|---|---|"]
+        for key, e in summary["end_to_end"].items():
+            n = e["parts"]
+            p = "–" if e["mcnemar_p"] is None else f"{e['mcnemar_p']:.2g}"
+            links = ", ".join(f"{k} {v}" for k, v in e["links"].items()) or "none"
+            lines.append(f"| {key} | {n} | {_share(e['e2e_successes'], n)} | "
+                         f"{_share(e['reference_successes'], n)} | {e['only_e2e']} / "
+                         f"{e['only_reference']} | {p} | {links} |")
     lines += ["", "Failures by reason, per direction and controller:", ""]
     for key, s in summary["table"].items():
         if s["failure_reasons"]:
@@ -453,7 +577,29 @@ def merge_runs(folders: list[Path], out_dir: Path) -> dict[str, Path]:
 
 #: results.json keys that describe the run (copied when shards are merged)
 HEADER_KEYS = ("methods", "controllers", "error_bins_deg", "skipped_methods", "grasp", "split",
-               "shard", "num_shards", "settings_key", "hparams", "physics")
+               "shard", "num_shards", "settings_key", "hparams", "physics", "perception")
+
+
+def perception_methods(ev: Mapping) -> list[str]:
+    return list((ev.get("perception") or {}).get("methods") or [])
+
+
+def make_perception(cfg: Mapping, methods: list) -> Perception | None:
+    """The end-to-end chain of `eval.perception` (None where it is not enabled); ValueError
+    when it names a method that is not run or one fed the simulator's flow."""
+    if not cfg.get("enabled"):
+        return None
+    built = {m.name: m for m in methods}
+    for name in cfg.get("methods") or []:
+        if name not in built:
+            raise ValueError(f"eval.perception.methods: {name!r} is not among the methods run "
+                             f"({sorted(built)}); a learned one needs its checkpoint")
+        if built[name].flow_source == "ground_truth":
+            raise ValueError(f"eval.perception.methods: {name!r} reads the simulator's flow of "
+                             "the view's true part, not a perceived one")
+    settings = PerceptionSettings(**{k: cfg[k] for k in PerceptionSettings.__dataclass_fields__
+                                     if k in cfg})
+    return Perception(cfg.get("detector") or {}, cfg.get("mask") or {}, settings)
 
 
 def run_eval(cfg, out_dir: Path) -> str:
@@ -474,6 +620,7 @@ def run_eval(cfg, out_dir: Path) -> str:
         raise ValueError(f"eval.controllers: {sorted(unknown)} have no eval.control.controllers "
                          "config")
     protocol = Protocol.from_config(ev.get("protocol") or {})
+    perception = make_perception(ev.get("perception") or {}, methods)
     gripper_cfg = load_gripper_config(ev["gripper"])
     items = select_parts(Path(ev["assets_index"]), ev["split"], int(ev["shard"]),
                          int(ev["num_shards"]), ev.get("max_parts"), protocol.fronts)
@@ -495,16 +642,18 @@ def run_eval(cfg, out_dir: Path) -> str:
             world = RolloutWorld(model, rcfg, render)
         rng = part_rng(int(cfg.seed), model.object_id, part_id)
         mine = run_part(world, part_id, ev, methods, gripper_cfg, rcfg, rng, recorder,
-                        protocol)
+                        protocol, perception)
         write_json_atomic(done, {"key": key, "records": mine})
         records += mine
 
-    names = direction_names(methods, ev["oracle_rotated_deg"])
+    names = direction_names(methods, ev["oracle_rotated_deg"],
+                            perception_methods(ev) if perception else ())
     header = {"methods": names, "controllers": list(ev["controllers"]),
               "error_bins_deg": list(ev["error_bins_deg"]), "skipped_methods": skipped,
               "grasp": ev["grasp"], "split": ev["split"], "shard": int(ev["shard"]),
               "num_shards": int(ev["num_shards"]), "settings_key": key,
-              "physics": asdict(rcfg.physics), "resumed_parts": resumed}
+              "physics": asdict(rcfg.physics), "resumed_parts": resumed,
+              "perception": perception.name if perception else None}
     paths = write_outputs(records, header, out_dir)
     if recorder is not None and recorder.frames:
         paths.append(recorder.save(out_dir / "rollout.gif", fps=float(ev["gif"]["fps"])))
