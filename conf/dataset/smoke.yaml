@@ -19,6 +19,10 @@ lookat_jitter: 0.05         # m
 # dataset.split_cameras='{train:{azimuth_deg:[-80,80],elevation_deg:[0,60]}}': training views
 # from wider angles, val and test views unchanged (each object's views are seeded by its id)
 split_cameras: null
+# the part classes whose parts (and handles) are the COCO export's instances, e.g. the
+# direction protocol's fronts [hinge_door, slider_drawer, hinge_lid, slider_lid]: knobs,
+# buttons, trays and shelves out of the movable class; null: every movable part
+coco_movable: null
 ambient: [0.2, 0.5]
 light_intensity: [0.5, 1.2]
 randomize_materials: true

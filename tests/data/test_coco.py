@@ -102,6 +102,20 @@ def test_cocoeval_of_ground_truth_against_itself_is_perfect(views, tmp_path, iou
     assert self_eval_ap(coco, iou_type) == pytest.approx(1.0)
 
 
+def test_movable_semantics_keep_only_those_classes_and_their_handles(view, tmp_path):
+    """The fixture's parts alternate hinge_door, slider_drawer: with only doors kept, part 2
+    (a drawer) and its handle are not instances; every instance names its class."""
+    sample = view("obj/v0", K=2, split="test")
+    coco = COCO(str(export_coco([sample], tmp_path / "all", "test")))
+    assert sorted((a["attributes"]["part_id"], a["attributes"]["semantic"])
+                  for a in coco.dataset["annotations"]) == [
+        (1, "hinge_door"), (1, "hinge_door"), (2, "slider_drawer"), (2, "slider_drawer")]
+    doors = COCO(str(export_coco([sample], tmp_path / "doors", "test",
+                                 movable_semantics=["hinge_door"])))
+    assert sorted((a["category_id"], a["attributes"]["part_id"])
+                  for a in doors.dataset["annotations"]) == [(1, 1), (2, 1)]
+
+
 def test_min_area_drops_small_instances(view, tmp_path):
     sample = view("obj/v0", K=2, split="test")
     handle_area = int((sample["holdable_image"] == 1).sum())

@@ -62,6 +62,10 @@ class BuildSettings:
     # that split's objects, e.g. {"train": {"azimuth_deg": (-80, 80)}}: training views from
     # wider angles, val and test as is
     split_cameras: dict = field(default_factory=dict)
+    # the part classes (semantics) of the COCO export's movable instances and their handles
+    # (e.g. the direction protocol's fronts: knobs, buttons, trays left out); None: every
+    # movable part
+    coco_movable: tuple[str, ...] | None = None
 
 
 CAMERA_KEYS = ("azimuth_deg", "elevation_deg", "distance", "lookat_jitter")
@@ -135,8 +139,9 @@ def shard_fingerprint(entries: Sequence[IndexEntry], settings: BuildSettings,
     """A hash of what decides a shard's samples: its objects, the settings, the seed and the
     view seeding (by object id). A finished shard is reused only when it matches."""
     described = asdict(settings)
-    if not described["split_cameras"]:  # the key came later: older shards stay reusable
-        del described["split_cameras"]
+    for key in ("split_cameras", "coco_movable"):  # keys that came later: older shards
+        if not described[key]:                     # stay reusable
+            del described[key]
     record = {"objects": [e.model.object_id for e in entries], "seed": seed,
               "view_seeding": "object_id", "settings": described}
     return hashlib.sha256(json.dumps(record, sort_keys=True, default=str).encode()).hexdigest()
@@ -219,7 +224,8 @@ def build_shard(entries: Sequence[IndexEntry], shard: int, root: Path,
                 if split not in coco:
                     fragment = root / "coco" / "fragments" / split / f"shard_{shard:04d}.json"
                     coco[split] = stack.enter_context(
-                        CocoWriter(root / "coco", split, annotation_file=fragment))
+                        CocoWriter(root / "coco", split, annotation_file=fragment,
+                                   movable_semantics=settings.coco_movable))
                 coco[split].add(sample)
             samples += views
     summary = shard_summary(

@@ -10,7 +10,9 @@ the paper), and a ``holdable`` instance with mask ``holdable_image == k`` (all h
 together: the images label handles by part). Each carries ``attributes`` {part_id: k,
 object_id}, which pairs a handle with its part. Masks are RLE (`pycocotools.mask.encode`), bbox
 [x, y, w, h] and area come from the mask, iscrowd is 0; instances with area < `min_area` are
-left out. Image entries also carry sample_id, object_id and category.
+left out, and with `movable_semantics` so are the parts of other classes and their handles
+(their `attributes.semantic`: e.g. only the fronts, knobs and trays out of the movable class).
+Image entries also carry sample_id, object_id and category.
 
 Incremental builds: each shard job writes its own fragment (a complete COCO file, ids local to
 it) with `CocoWriter(..., annotation_file=...)` and `merge_coco` renumbers the fragments of a
@@ -58,6 +60,10 @@ def instance_masks(movable_image: np.ndarray, holdable_image: np.ndarray):
             yield HOLDABLE, int(k), handle
 
 
+def _text(value) -> str:
+    return value.decode("ascii") if isinstance(value, bytes | np.bytes_) else str(value)
+
+
 def _mask_fields(category_id: int, mask: np.ndarray) -> dict:
     rle = mask_util.encode(np.asfortranarray(mask, dtype=np.uint8))
     return {
@@ -78,13 +84,16 @@ class CocoWriter:
     """
 
     def __init__(self, out_dir: str | os.PathLike, split: str, *,
-                 annotation_file: str | os.PathLike | None = None, min_area: int = 1):
+                 annotation_file: str | os.PathLike | None = None, min_area: int = 1,
+                 movable_semantics: Iterable[str] | None = None):
         if split not in SPLITS:
             raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
         self.split = split
         self.image_dir = Path(out_dir) / split / "images"
         self.annotation_file = Path(annotation_file or Path(out_dir) / split / "annotations.json")
         self.min_area = min_area
+        self.movable_semantics = (None if movable_semantics is None
+                                  else frozenset(map(str, movable_semantics)))
         self.images: list[dict] = []
         self.annotations: list[dict] = []
         self._names: set[str] = set()
@@ -112,11 +121,17 @@ class CocoWriter:
         self.images.append({"id": image_id, "file_name": file_name, "width": width,
                             "height": height, "sample_id": sample["sample_id"],
                             "object_id": sample["object_id"], "category": sample["category"]})
+        semantics = [_text(s) for s in sample.get("part_semantic", ())]
         instances = instance_masks(sample["movable_image"], sample["holdable_image"])
         for category_id, k, mask in instances:
+            semantic = semantics[k - 1] if k <= len(semantics) else None
+            if self.movable_semantics is not None and semantic not in self.movable_semantics:
+                continue
+            attributes = {"part_id": k, "object_id": sample["object_id"]}
+            if semantic is not None:
+                attributes["semantic"] = semantic
             ann = {"id": len(self.annotations) + 1, "image_id": image_id,
-                   **_mask_fields(category_id, mask),
-                   "attributes": {"part_id": k, "object_id": sample["object_id"]}}
+                   **_mask_fields(category_id, mask), "attributes": attributes}
             if ann["area"] >= self.min_area:
                 self.annotations.append(ann)
 
@@ -127,9 +142,11 @@ class CocoWriter:
 
 
 def export_coco(samples: Iterable[Mapping], out_dir: str | os.PathLike, split: str, *,
-                annotation_file: str | os.PathLike | None = None, min_area: int = 1) -> Path:
+                annotation_file: str | os.PathLike | None = None, min_area: int = 1,
+                movable_semantics: Iterable[str] | None = None) -> Path:
     """Write all `samples` (all of `split`) as a COCO set; return the annotation file path."""
-    with CocoWriter(out_dir, split, annotation_file=annotation_file, min_area=min_area) as writer:
+    with CocoWriter(out_dir, split, annotation_file=annotation_file, min_area=min_area,
+                    movable_semantics=movable_semantics) as writer:
         for sample in samples:
             writer.add(sample)
     return writer.annotation_file
