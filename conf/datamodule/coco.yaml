@@ -2,6 +2,7 @@
 # images resized to the network's input size. Train/val are the manifest's splits.
 _target_: vitacman.data.detection.DetectionDataModule
 dataset: ${paths.data_dir}/datasets/smoke_procedural_seed0   # a vitacman-build root
+more_datasets: []          # more roots: their train splits join the training images (val stays)
 image_size: ${model.net.image_size}
 batch_size: 8
 num_workers: 2

@@ -83,6 +83,28 @@ def test_datamodule_batches_and_reports_a_missing_split(tmp_path):
         DetectionDataModule(tmp_path / "train_only", image_size=(128, 96))
 
 
+def test_more_datasets_join_the_training_images_and_leave_val_alone(tmp_path):
+    """Two roots: the training set is both train splits (each image once, in order), with a
+    seed of its own for each member's augmentation draws; val is the first root's."""
+    write_synthetic_coco(tmp_path / "a", n_images=3)
+    write_synthetic_coco(tmp_path / "b", n_images=2)
+    dm = DetectionDataModule(tmp_path / "a", image_size=(128, 96), batch_size=2,
+                             more_datasets=[tmp_path / "b"],
+                             augment={"hflip": 0.5})
+    dm.setup("fit")
+    alone = CocoDetectionDataset(coco_split_dir(tmp_path / "b", "train"), (128, 96))
+    assert len(dm.train_set) == 3 + 2 and len(dm.val_set) == len(
+        CocoDetectionDataset(coco_split_dir(tmp_path / "a", "val"), (128, 96)))
+    assert [m.seed for m in dm.train_set.datasets] == [0, 1000]
+    dm.train_set.set_epoch(4)
+    assert [m.epoch for m in dm.train_set.datasets] == [4, 4]
+    dm.train_set.datasets[1].augment = alone.augment  # unaugmented: the same image as alone
+    torch.testing.assert_close(dm.train_set[3]["image"], alone[0]["image"])
+    with pytest.raises(FileNotFoundError, match="no COCO 'train' set"):
+        DetectionDataModule(tmp_path / "a", image_size=(128, 96),
+                            more_datasets=[tmp_path / "missing"])
+
+
 def handle_of_each_door(view) -> list[tuple[np.ndarray, np.ndarray]]:
     """(door box, its handle's box), xyxy pixels, per door of a synthetic view."""
     out = []

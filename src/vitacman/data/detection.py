@@ -22,7 +22,7 @@ import contextlib
 import io
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import cv2
@@ -30,11 +30,13 @@ import lightning.pytorch as pl
 import numpy as np
 import torch
 from pycocotools.coco import COCO
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import ConcatDataset, DataLoader, Dataset
 
 from vitacman.perception.detections import HOLDABLE, MOVABLE
 from vitacman.perception.part_crops import crop_image, crop_windows, to_crop
 
+# the augmentation seed of the i-th training set of DetectionDataModule: seed + this * i
+MEMBER_SEED_STEP = 1000
 DEFAULT_AUGMENT = {"crop_scale": [1.0, 1.0], "hflip": 0.0, "brightness": 0.0, "contrast": 0.0,
                    "min_box_px": 1.0}
 
@@ -226,17 +228,34 @@ def collate_detection(items: list[dict]) -> dict:
             "orig_sizes": torch.stack([it["orig_size"] for it in items])}
 
 
+class JoinedDetectionSet(ConcatDataset):
+    """The training images of several COCO sets as one (each keeps its own augmentation
+    seed); `set_epoch` reaches every member."""
+
+    def __init__(self, members: Sequence[Dataset]):
+        super().__init__(members)
+        self.annotation_file = " + ".join(str(m.annotation_file) for m in members)
+
+    def set_epoch(self, epoch: int) -> None:
+        for member in self.datasets:
+            member.set_epoch(epoch)
+
+
 class DetectionDataModule(pl.LightningDataModule):
     """Train / val COCO sets of a built dataset (`dataset`: its root or manifest.json); with
     `crops` (a `PartCropDataset` config) its part crops instead, for the handle detector
-    (square `image_size`; the val crops without jitter)."""
+    (square `image_size`; the val crops without jitter). `more_datasets`: more roots whose
+    train split joins the training images (e.g. procedural objects beside real ones); the val
+    split, which picks the best checkpoint, stays `dataset`'s."""
 
     def __init__(self, dataset: str | os.PathLike, image_size: tuple[int, int] = (256, 192),
                  batch_size: int = 8, num_workers: int = 0, seed: int = 0,
                  augment: Mapping | None = None, train_split: str = "train",
-                 val_split: str = "val", crops: Mapping | None = None):
+                 val_split: str = "val", crops: Mapping | None = None,
+                 more_datasets: Sequence[str | os.PathLike] = ()):
         super().__init__()
         self.dirs = {split: coco_split_dir(dataset, split) for split in (train_split, val_split)}
+        self.more_train = [coco_split_dir(root, train_split) for root in more_datasets or ()]
         self.splits = (train_split, val_split)
         self.image_size = tuple(int(s) for s in image_size)
         self.batch_size, self.num_workers, self.seed = batch_size, num_workers, seed
@@ -252,15 +271,19 @@ class DetectionDataModule(pl.LightningDataModule):
         if self.train_set is not None:
             return
         train, val = self.splits
+        sources = [self.dirs[train], *self.more_train]
         if self.crops is None:
-            self.train_set = CocoDetectionDataset(self.dirs[train], self.image_size,
-                                                  self.augment, self.seed)
+            members = [CocoDetectionDataset(d, self.image_size, self.augment,
+                                            self.seed + MEMBER_SEED_STEP * i)
+                       for i, d in enumerate(sources)]
             self.val_set = CocoDetectionDataset(self.dirs[val], self.image_size, None, self.seed)
         else:
             size, fixed = self.image_size[0], {**self.crops, "shift": 0.0, "scale": 0.0}
-            self.train_set = PartCropDataset(self.dirs[train], size, self.crops, self.augment,
-                                             self.seed)
+            members = [PartCropDataset(d, size, self.crops, self.augment,
+                                       self.seed + MEMBER_SEED_STEP * i)
+                       for i, d in enumerate(sources)]
             self.val_set = PartCropDataset(self.dirs[val], size, fixed, None, self.seed)
+        self.train_set = members[0] if len(members) == 1 else JoinedDetectionSet(members)
         for ds in (self.train_set, self.val_set):
             if len(ds) == 0:
                 raise ValueError(f"{ds.annotation_file} has no "
