@@ -66,8 +66,26 @@ demo:
     dir: ${oc.env:VITACMAN_PARTNET_DIR,${paths.root_dir}/../shared/assets/partnet_mobility}
     dataset_overrides: [dataset=small, dataset.views_per_object=20, dataset.n_shards=1]
     overrides: [eval.diagnose_flow=true]
+  detector:                    # the part detector on the chain's objects (detector_dataset,
+    enabled: false             # train_detector, detection: COCO mAP on the held-out split)
+    data: own                  # its training views: own (detector_dataset's), procedural
+                               # (detector.procedural's objects; checkpoint chosen on their
+                               # val) or both (val: detector_dataset's)
+    experiment: detector_cpu   # vitacman-train experiment=...
+    dataset_overrides: [dataset=small, dataset.views_per_object=8,
+                        "dataset.coco_movable=[hinge_door,slider_drawer,hinge_lid,slider_lid]"]
+    overrides: []              # vitacman-train overrides
+    eval_overrides: [eval.progress=false]
+    procedural:                # data procedural or both
+      per_category: 24
+      overrides: ["assets/storage_furniture=varied"]
+      dataset_overrides: [dataset=small, dataset.views_per_object=12, dataset.joint_mode=uniform,
+                          "dataset.splits=[train,val]",
+                          "dataset.coco_movable=[hinge_door,slider_drawer,hinge_lid,slider_lid]"]
   rollout:                     # vitacman-eval eval=rollout: every method's direction, Tac-Man and
     enabled: true              # false: no rollout stage
+    end_to_end: false          # true: each part again from the trained detector's masks
+                               # (e2e:<method> rows; needs demo.detector.enabled)
     name: rollout              # open loop, plus the true direction rotated by 30 and 60 deg
     shards: 1                  # > 1: a multirun of this many shards (joblib), merged
     variants: {}               # more rollout stages: <name>_<key>, with these overrides added

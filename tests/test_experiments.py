@@ -52,7 +52,8 @@ EXPERIMENTS = {
 
 # experiments on the real objects of ../shared/assets/partnet_mobility_public: their own tests
 REAL_EXPERIMENTS = {"table_direction_real", "table_direction_real_procedural",
-                    "table_direction_real_both"}
+                    "table_direction_real_both", "detector_real", "detector_real_procedural",
+                    "detector_real_both", "rollouts_real"}
 
 
 def test_every_experiment_has_a_smoke_run():
@@ -123,21 +124,26 @@ def test_a_model_with_the_wrong_datamodule_is_a_clear_error(tmp_path):
         run_training(compose("train", ["datamodule=coco", f"paths.run_dir={tmp_path}"]))
 
 
-def test_table_direction_real_runs_its_chain_on_a_few_real_objects(partnet_public_dir, renderer,
-                                                                    tmp_path):
-    """experiment=table_direction_real at the tiny demo's sizes on one real object of each
-    split and category of two training and two held-out categories plus the extra ones: the
-    objects indexed in place with their hierarchy's handles, rendered, three nets trained, the
-    estimators chosen on val, the held-out table on the held-out categories only and the
-    extra categories' own table; no rollout stage."""
+def test_rollouts_real_runs_its_chain_on_a_few_real_objects(partnet_public_dir, renderer,
+                                                             tmp_path):
+    """experiment=rollouts_real (table_direction_real's chain with detector_real's detector) at
+    the tiny demo's sizes on one real object of each split and category of two training and
+    two held-out categories plus the extra ones: the objects indexed in place with their
+    hierarchy's handles, rendered, the detector trained and scored on the held-out views, three
+    nets trained, the estimators chosen on val, the held-out table on the held-out categories
+    only and the extra categories' own table, then one front of each rolled out, from the
+    simulator's masks and end to end from the detector's."""
     from omegaconf import OmegaConf
     from tests.conftest import tiny_demo_config
 
     from vitacman.demo import run_demo
 
-    cfg = tiny_demo_config(tmp_path, ["experiment=table_direction_real", "demo.partnet.dir=null",
-                                      f"demo.assets.partnet_dir={partnet_public_dir}"],
-                           check_types=True)
+    cfg = tiny_demo_config(tmp_path, ["experiment=rollouts_real", "demo.partnet.dir=null",
+                                      f"demo.assets.partnet_dir={partnet_public_dir}",
+                                      "demo.rollout.shards=1"], check_types=True)
+    tiny_render = ["dataset=smoke", "dataset.views_per_object=1", "dataset.n_shards=1",
+                   "dataset.max_points=2048", "render.width=160", "render.height=120",
+                   "dataset.max_objects_per_split_category=1"]
     for key, value in {
         "demo.assets.overrides": ["assets.categories=[microwave,storage_furniture,dishwasher,"
                                   "table]"],
@@ -145,12 +151,17 @@ def test_table_direction_real_runs_its_chain_on_a_few_real_objects(partnet_publi
                                    "dataset.max_objects_per_split_category=1"],
         "demo.direction.overrides": ["eval.progress=false", "eval.categories=[dishwasher,table]"],
         "demo.direction_extra.overrides": ["eval.progress=false"],
+        "demo.detector.dataset_overrides": [
+            *tiny_render, "dataset.coco_movable=[hinge_door,slider_drawer,hinge_lid,slider_lid]"],
+        "demo.detector.overrides": [*TRAIN, *DETECTOR],
+        "demo.rollout.overrides": [*cfg.demo.rollout.overrides, "eval.fronts_only=true",
+                                   "eval.categories=[dishwasher,table]"],
     }.items():
         OmegaConf.update(cfg, key, value, merge=False)
     result = run_demo(cfg, log=lambda line: None)
     names = [r.name for r in result.records]
-    assert names[0] == "assets" and "direction_extra" in names
-    assert not any(n.startswith(("rollout", "partnet_")) for n in names)
+    assert names[:4] == ["assets", "detector_dataset", "train_detector", "detection"]
+    assert "direction_extra" in names and "partnet_direction" not in names
     index = json.loads((tmp_path / "assets" / "index.json").read_text())
     objects = index["objects"] if isinstance(index, dict) else index
     assert any(o["model"]["handle_source"] == "partnet_hierarchy" for o in objects)
@@ -163,3 +174,18 @@ def test_table_direction_real_runs_its_chain_on_a_few_real_objects(partnet_publi
         assert categories and categories <= wanted, (stage, categories)
     report = result.report_md.read_text()
     assert "extra categories (box, kitchen_pot)" in report
+    # the detector's movable class: fronts only (no knob, button or tray instance)
+    coco = json.loads((tmp_path / "detector_dataset" / "coco" / "test" / "annotations.json")
+                      .read_text())
+    assert coco["annotations"] and {a["attributes"]["semantic"] for a in coco["annotations"]} \
+        <= {"hinge_door", "slider_drawer", "hinge_lid", "slider_lid"}
+    detection = json.loads((tmp_path / "detection" / "results.json").read_text())
+    assert detection and (tmp_path / "detection" / "table.md").is_file()
+    for stage, wanted in (("rollouts_real", {"dishwasher", "table"}),
+                          ("rollouts_real_extra", extra)):
+        with open(tmp_path / stage / "per_rollout.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        assert rows and {r["category"] for r in rows} <= wanted, stage
+        e2e = [r for r in rows if r["method"] == "e2e:vitacman"]
+        assert e2e and all(r["link"] or r["success"] == "True" for r in e2e)
+        assert {r["part"] for r in e2e} == {r["part"] for r in rows}

@@ -18,6 +18,8 @@ defaults:
 name: rollout
 assets_index: ${paths.data_dir}/assets/procedural/seed_${seed}/index.json   # vitacman-assets
 split: test                 # the index's split whose objects are rolled out (null: all)
+categories: null            # only these categories' objects (null: all of the split's)
+fronts_only: false          # true: only the protocol's front classes (no knob, button, tray)
 grasp: view                 # view: the grasp stage on the rendered view | handle: ground truth
 controllers: [tacman, open_loop, oracle]     # each has its settings in control.controllers
 oracle_rotated_deg: [0, 15, 30, 45, 60, 75, 90]   # the true direction rotated by these angles

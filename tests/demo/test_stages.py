@@ -353,3 +353,79 @@ def test_the_held_out_table_in_shards_is_one_multirun_stage(tmp_path):
     assert not one.multirun and not any("shard" in o for o in one.overrides)
     assert two.multirun and {"eval.shard=range(2)", "eval.num_shards=2",
                              "hydra/launcher=joblib"} <= set(two.overrides)
+
+
+def _stages(tmp_path, *overrides):
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+    from vitacman.demo.pipeline import demo_stages
+
+    cfg = compose("demo", [*overrides, f"demo.root={tmp_path}"])
+    demo = OmegaConf.to_container(cfg.demo, resolve=True)
+    return demo, demo_stages(demo, 0)
+
+
+@pytest.mark.parametrize("data", ["own", "procedural", "both"])
+def test_detector_real_renders_trains_and_scores_the_detector_before_any_flow_stage(
+        tmp_path, data):
+    """experiment=detector_real[_<data>]: the detector's own views of the real objects (60 a
+    training object, the movable class cut to the fronts), its training on them, on procedural
+    objects or on both, and its held-out mAP; `until: detection` stops there."""
+    name = "detector_real" + ("" if data == "own" else f"_{data}")
+    demo, stages = _stages(tmp_path, f"experiment={name}")
+    names = [s.name for s in stages]
+    cut = names[:names.index(demo["until"]) + 1]
+    expected = ["assets", "detector_dataset",
+                *(["detector_procedural_assets", "detector_procedural_dataset"]
+                  if data != "own" else []), "train_detector", "detection"]
+    assert cut == expected
+    by = {s.name: s for s in stages}
+    rendered = by["detector_dataset"].overrides
+    assert "dataset.split_cameras={train: {views_per_object: 60}}" in rendered
+    assert "dataset.coco_movable=[hinge_door,slider_drawer,hinge_lid,slider_lid]" in rendered
+    assert "assets.source=partnet_mobility" in by["assets"].overrides
+    train = by["train_detector"].overrides
+    own, procedural = tmp_path / "detector_dataset", tmp_path / "detector_procedural_dataset"
+    assert "experiment=detector_cpu" in train and "trainer.max_epochs=24" in train
+    if data == "procedural":
+        assert f"datamodule.dataset={procedural}" in train
+    else:
+        assert f"datamodule.dataset={own}" in train
+        assert (f"datamodule.more_datasets=[{procedural}]" in train) == (data == "both")
+    detection = by["detection"]
+    assert f"eval.dataset={own}" in detection.overrides and "eval.split=test" in \
+        detection.overrides
+    checkpoint = tmp_path / "train_detector" / "checkpoints" / "best.ckpt"
+    assert f"eval.checkpoint={checkpoint}" in detection.overrides
+    assert set(detection.after) == {"detector_dataset", "train_detector"}
+    with pytest.raises(ValueError, match="own, procedural or both"):
+        _stages(tmp_path, "experiment=detector_real", "demo.detector.data=real")
+
+
+def test_rollouts_real_rolls_out_the_fronts_end_to_end_with_the_chains_detector(tmp_path):
+    """experiment=rollouts_real: the whole table_direction_real chain with detector_real's
+    detector; the held-out categories' fronts in a two-shard stage and the extra categories'
+    in their own, each part also end to end from the trained detector's masks."""
+    from vitacman.demo.pipeline import rollout_stage_names
+
+    _, stages = _stages(tmp_path, "experiment=rollouts_real")
+    names = [s.name for s in stages]
+    assert {"train_detector", "detection", "train_flownet", "direction"} <= set(names)
+    assert rollout_stage_names(stages) == ["rollouts_real", "rollouts_real_extra"]
+    by = {s.name: s for s in stages}
+    checkpoint = tmp_path / "train_detector" / "checkpoints" / "best.ckpt"
+    for name in ("rollouts_real", "rollouts_real_extra"):
+        stage = by[name]
+        assert stage.multirun and "eval.fronts_only=true" in stage.overrides
+        assert "eval.perception.enabled=true" in stage.overrides
+        assert f"eval.perception.detector.checkpoint={checkpoint}" in stage.overrides
+        assert "train_detector" in stage.after and "select_vitacman" in stage.after
+        assert any(o.startswith("eval.hparams_from=") for o in stage.overrides)
+    # the extra stage's categories come after (and so replace) the held-out ones
+    extra = by["rollouts_real_extra"].overrides
+    assert extra.index("eval.categories=[box,kitchen_pot]") > extra.index(
+        "eval.categories=[dishwasher,door,oven,table]")
+    with pytest.raises(ValueError, match="needs the chain's detector"):
+        _stages(tmp_path, "experiment=table_direction_real", "demo.rollout.enabled=true",
+                "demo.rollout.end_to_end=true")

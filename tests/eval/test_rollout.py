@@ -111,6 +111,14 @@ def test_parts_are_taken_fronts_first_round_robin_over_category_and_joint_kind(t
     assert {(m.category, joint_kind(m.part(k))) for m, k in first} == strata
     assert all(m.part(k).semantic in FRONTS for m, k in first)
     assert len(select_parts(index, None, 0, 1, None)) >= len(everything)  # split null: all
+    # fronts only, of the categories asked
+    assert sorted((m.object_id, k) for m, k in select_parts(index, "test", 0, 1, None, FRONTS,
+                                                            fronts_only=True)) == \
+        sorted((m.object_id, k) for m, k in fronts)
+    ovens = select_parts(index, "test", 0, 1, None, FRONTS, ["oven"])
+    assert ovens and {m.category for m, _ in ovens} == {"oven"}
+    with pytest.raises(ValueError, match=r"eval.categories: \['box'\] have no 'test' objects"):
+        select_parts(index, "test", 0, 1, None, FRONTS, ["box"])
 
 
 def test_a_rerun_resumes_every_part_and_merged_shards_equal_one_run(renderer, tmp_path):

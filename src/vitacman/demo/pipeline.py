@@ -3,6 +3,10 @@
 Stages (folders under `demo.root`, each a cached `Stage`):
   assets                 procedural objects of the eight categories (paper split by category),
                          or real PartNet-Mobility objects (`demo.assets.source`)
+  detector_dataset,      where `demo.detector.enabled`: the detector's own views of the
+  train_detector,        objects (and procedural ones: `demo.detector.data`), its training
+  detection              and its COCO mAP on the held-out split (before the flow stages:
+                         `demo.until=detection` runs the detector alone)
   dataset                rendered views (training categories train/val, held-out test)
   procedural_assets,     where `demo.train.data` is procedural or both: procedural objects
   procedural_dataset     (`demo.procedural`) rendered for the trainings only
@@ -18,7 +22,8 @@ Stages (folders under `demo.root`, each a cached `Stage`):
   rollout                tactile rollouts from each method's direction, Tac-Man and open loop
                          (`demo.rollout.name`; `shards` > 1: a multirun of shards merged into
                          one table; `variants`: more such stages, e.g. gravity off; `partnet`:
-                         the PartNet-Mobility objects rolled out too)
+                         the PartNet-Mobility objects rolled out too; `end_to_end`: each part
+                         again from the trained detector's masks)
   partnet_*              where `demo.partnet.dir` holds PartNet-Mobility objects: their index,
                          their rendered views and the direction table of the same nets on them
 then `report.md` / `report.html` in `demo.root`.
@@ -56,6 +61,7 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
     dataset = root / "dataset"
     stages = [
         assets_stage(demo["assets"], seed, root),
+        *detector_stages(demo.get("detector") or {}, seed, root),
         Stage("dataset", "build",
               (f"seed={seed}", f"assets.index={index}", f"dataset.root={dataset}",
                *_listed(demo["dataset"]["overrides"])),
@@ -131,8 +137,10 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
             after=("dataset", *trained, *studies),
             title="Direction estimation on the extra categories ("
                   + ", ".join(map(str, extra["categories"])) + ")"))
-    stages += rollout_stages(demo["rollout"], seed, index, "test", [*method_overrides, *chosen],
-                             ("assets", *trained, *studies))
+    perceived, detected = end_to_end(demo, root)
+    stages += rollout_stages(demo["rollout"], seed, index, "test",
+                             [*method_overrides, *chosen, *perceived],
+                             ("assets", *trained, *studies, *detected))
     return stages + partnet_stages(demo, seed, [*method_overrides, *chosen],
                                    (*trained, *studies))
 
@@ -169,6 +177,68 @@ def training_data(demo: Mapping, seed: int, root: Path, stages: list[Stage]
     return ((f"datamodule.dataset={own}",
              f"datamodule.more_datasets=[{root / 'procedural_dataset'}]"),
             ("dataset", "procedural_dataset"))
+
+
+def detector_stages(detector: Mapping, seed: int, root: Path) -> list[Stage]:
+    """`demo.detector` (none where `enabled` is false): the detector's own views of the chain's
+    objects (`detector_dataset`), its training (`train_detector`, on those views, on the
+    procedural objects of `detector.procedural` rendered in `detector_procedural_*`, or on
+    both: `detector.data`) and its COCO mAP on the held-out split of `detector_dataset`
+    (`detection`)."""
+    if not detector.get("enabled"):
+        return []
+    data = detector.get("data", "own")
+    if data not in ("own", "procedural", "both"):
+        raise ValueError(f"demo.detector.data must be own, procedural or both, got {data!r}")
+    own = root / "detector_dataset"
+    stages = [Stage("detector_dataset", "build",
+                    (f"seed={seed}", f"assets.index={root / 'assets' / 'index.json'}",
+                     f"dataset.root={own}", *_listed(detector.get("dataset_overrides"))),
+                    ("manifest.json",), after=("assets",), title="Rendered views for the detector")]
+    if data == "own":
+        train, after = (f"datamodule.dataset={own}",), ("detector_dataset",)
+    else:
+        procedural = detector["procedural"]
+        assets, rendered = root / "detector_procedural_assets", root / "detector_procedural_dataset"
+        stages += [
+            Stage("detector_procedural_assets", "assets",
+                  (f"seed={seed}", f"assets.per_category={procedural['per_category']}",
+                   f"assets.output_dir={assets}", *_listed(procedural.get("overrides"))),
+                  ("index.json",), title="Procedural objects for the detector"),
+            Stage("detector_procedural_dataset", "build",
+                  (f"seed={seed}", f"assets.index={assets / 'index.json'}",
+                   f"dataset.root={rendered}", *_listed(procedural.get("dataset_overrides"))),
+                  ("manifest.json",), after=("detector_procedural_assets",),
+                  title="Rendered procedural views for the detector")]
+        train, after = (((f"datamodule.dataset={rendered}",), ("detector_procedural_dataset",))
+                        if data == "procedural" else
+                        ((f"datamodule.dataset={own}", f"datamodule.more_datasets=[{rendered}]"),
+                         ("detector_dataset", "detector_procedural_dataset")))
+    checkpoint = root / "train_detector" / "checkpoints" / "best.ckpt"
+    return [*stages,
+            Stage("train_detector", "train",
+                  (f"seed={seed}", f"experiment={detector['experiment']}", *train, "logger=csv",
+                   *_listed(detector.get("overrides"))),
+                  ("checkpoints/best.ckpt",), after=after, title="Training: the part detector"),
+            Stage("detection", "eval",
+                  (f"seed={seed}", "eval=detection", f"eval.checkpoint={checkpoint}",
+                   f"eval.dataset={own}", "eval.split=test",
+                   *_listed(detector.get("eval_overrides"))),
+                  ("results.json", "table.md"), after=("detector_dataset", "train_detector"),
+                  title="Part detection on the held-out categories (COCO mAP)")]
+
+
+def end_to_end(demo: Mapping, root: Path) -> tuple[list[str], tuple[str, ...]]:
+    """The rollout stages' end-to-end overrides (`demo.rollout.end_to_end`: the parts again from
+    the trained detector's masks, `vitacman.eval.perceived`) and the stage they wait for."""
+    if not (demo.get("rollout") or {}).get("end_to_end"):
+        return [], ()
+    if not (demo.get("detector") or {}).get("enabled"):
+        raise ValueError("demo.rollout.end_to_end needs the chain's detector: demo.detector."
+                         "enabled=true")
+    checkpoint = root / "train_detector" / "checkpoints" / "best.ckpt"
+    return (["eval.perception.enabled=true",
+             f"eval.perception.detector.checkpoint={checkpoint}"], ("train_detector",))
 
 
 def assets_stage(assets: Mapping, seed: int, root: Path) -> Stage:

@@ -34,7 +34,7 @@ import hashlib
 import io
 import json
 import zlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -98,21 +98,33 @@ def joint_kind(part) -> str:
 
 
 def select_parts(index: Path, split: str | None, shard: int, num_shards: int,
-                 max_parts: int | None, fronts: tuple[str, ...] = ()) -> list[tuple[object, int]]:
-    """(model, part id) of the split's objects (None: all): the parts whose semantic is one of
-    `fronts` (the protocol's main-set classes) first, then the others, each round robin over
-    the strata (category, joint kind) in sorted order; cut to max_parts, then this shard's
-    every num_shards-th part; returned sorted by object (one scene per object)."""
+                 max_parts: int | None, fronts: tuple[str, ...] = (),
+                 categories: Sequence[str] | None = None,
+                 fronts_only: bool = False) -> list[tuple[object, int]]:
+    """(model, part id) of the split's objects (None: all; `categories`: only theirs): the
+    parts whose semantic is one of `fronts` (the protocol's main-set classes) first, then the
+    others (none with `fronts_only`), each round robin over the strata (category, joint kind)
+    in sorted order; cut to max_parts, then this shard's every num_shards-th part; returned
+    sorted by object (one scene per object)."""
     if not Path(index).exists():
         raise FileNotFoundError(f"no assets index at {index}: run vitacman-assets (and set "
                                 "eval.assets_index=.../index.json)")
     if not 0 <= shard < num_shards:
         raise ValueError(f"eval.shard={shard} must be in [0, eval.num_shards={num_shards})")
-    models = sorted((e.model for e in read_index(index) if split is None or e.split == split),
-                    key=lambda m: m.object_id)
+    entries = [e for e in read_index(index) if split is None or e.split == split]
+    if categories is not None:
+        known = {e.model.category for e in entries}
+        unknown = sorted(set(categories) - known)
+        if unknown:
+            raise ValueError(f"eval.categories: {unknown} have no {split!r} objects in {index} "
+                             f"(its categories: {sorted(known)})")
+        entries = [e for e in entries if e.model.category in categories]
+    models = sorted((e.model for e in entries), key=lambda m: m.object_id)
     strata: dict[tuple[bool, str, str], list] = {}
     for m in models:
         for p in m.movable_parts:
+            if fronts_only and p.semantic not in fronts:
+                continue
             key = (p.semantic not in fronts, m.category, joint_kind(p))
             strata.setdefault(key, []).append((m, p.part_id))
     if not strata:
@@ -623,7 +635,8 @@ def run_eval(cfg, out_dir: Path) -> str:
     perception = make_perception(ev.get("perception") or {}, methods)
     gripper_cfg = load_gripper_config(ev["gripper"])
     items = select_parts(Path(ev["assets_index"]), ev["split"], int(ev["shard"]),
-                         int(ev["num_shards"]), ev.get("max_parts"), protocol.fronts)
+                         int(ev["num_shards"]), ev.get("max_parts"), protocol.fronts,
+                         ev.get("categories"), bool(ev.get("fronts_only")))
     render = RenderSettings(**ev["render"])
     configure_renderer(render)
     gif = ev["gif"]
