@@ -15,6 +15,7 @@ cascade:                      # its settings (models/detector/cascade.py)
   crop_batch_size: 16
 dataset: ${paths.data_dir}/datasets/smoke_procedural_seed${seed}   # a vitacman-build root
 split: test                   # the held-out categories
+categories: null              # only the images of these object categories (null: the split's)
 score_threshold: 0.01         # detections kept for AP (COCO wants the whole PR curve)
 hflip_tta: null               # true: each detector also sees the mirrored image (2x the batch); null: as recorded
 batch_size: 8

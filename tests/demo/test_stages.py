@@ -399,6 +399,7 @@ def test_detector_real_renders_trains_and_scores_the_detector_before_any_flow_st
     checkpoint = tmp_path / "train_detector" / "checkpoints" / "best.ckpt"
     assert f"eval.checkpoint={checkpoint}" in detection.overrides
     assert set(detection.after) == {"detector_dataset", "train_detector"}
+    assert "eval.categories=[dishwasher,door,oven,table]" in detection.overrides
     with pytest.raises(ValueError, match="own, procedural or both"):
         _stages(tmp_path, "experiment=detector_real", "demo.detector.data=real")
 

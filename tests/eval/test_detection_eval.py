@@ -74,6 +74,25 @@ def test_object_categories_are_scored_on_their_own_images():
     assert by_category["door"]["holdable"]["mAP"] is None
 
 
+def test_categories_cut_the_ground_truth_to_their_images(tmp_path):
+    """eval.categories: the images of those object categories and their annotations only; a
+    category without images is a clear error naming the split's."""
+    from vitacman.eval.detection import images_of_categories
+
+    images = [{"id": i, "width": 300, "height": 300, "category": c}
+              for i, c in ((1, "door"), (2, "oven"), (3, "box"))]
+    gt = load_gt({"images": images,
+                  "annotations": [{"id": 10 + n, "image_id": i, "category_id": 2,
+                                   "area": 100.0, "bbox": [0.0, 0.0, 10.0, 10.0], "iscrowd": 0}
+                                  for n, i in enumerate((1, 2, 3, 3))],
+                  "categories": [{"id": 1, "name": "holdable"}, {"id": 2, "name": "movable"}]})
+    cut = images_of_categories(gt, ["door", "box"], tmp_path / "annotations.json")
+    assert sorted(cut.getImgIds()) == [1, 3] and sorted(cut.getAnnIds()) == [10, 12, 13]
+    assert object_category_map(cut, []).keys() == {"box", "door"}
+    with pytest.raises(ValueError, match=r"\['table'\] have no image .* 'door', 'oven'\]"):
+        images_of_categories(gt, ["table"], tmp_path / "annotations.json")
+
+
 def test_runner_writes_the_table_json_csv_and_grid(tmp_path):
     root = write_synthetic_coco(tmp_path / "data", n_images=5, splits=("test",))
     module = DetectorModule(model={"name": "detector", "kind": "detector", "net": TINY_NET})

@@ -77,6 +77,24 @@ class DepthLookup:
         return self.views[self.index[sample_id]]["depth"]
 
 
+def images_of_categories(gt: COCO, categories: list[str], source: Path) -> COCO:
+    """The ground truth cut to the images of these object categories (their `category`) and
+    their annotations; ValueError naming the split's categories when one has no image."""
+    have = {im.get("category") for im in gt.dataset["images"]}
+    missing = sorted(set(categories) - have)
+    if missing:
+        raise ValueError(f"eval.categories: {missing} have no image in {source} (its "
+                         f"categories: {sorted(c for c in have if c)})")
+    images = [im for im in gt.dataset["images"] if im.get("category") in categories]
+    ids = {im["id"] for im in images}
+    cut = COCO()
+    cut.dataset = {**gt.dataset, "images": images,
+                   "annotations": [a for a in gt.dataset["annotations"] if a["image_id"] in ids]}
+    with contextlib.redirect_stdout(io.StringIO()):
+        cut.createIndex()
+    return cut
+
+
 def run_detector(detector, split_dir: Path, gt: COCO, batch_size: int, progress: bool,
                  masker=None, depth: DepthLookup | None = None,
                  mask_score_threshold: float = 0.3) -> tuple[list[dict], list[dict],
@@ -182,17 +200,21 @@ def evaluate_detector(checkpoint: Path, dataset: Path, split: str, *, score_thre
                       batch_size: int = 8, progress: bool = True, device: str = "cpu",
                       mask: dict | None = None, mask_score_threshold: float = 0.3,
                       handle_checkpoint: Path | None = None, cascade: dict | None = None,
-                      hflip_tta: bool | None = None) -> tuple[dict, list[dict], dict, COCO, Path]:
+                      hflip_tta: bool | None = None, categories: list[str] | None = None
+                      ) -> tuple[dict, list[dict], dict, COCO, Path]:
     """(results.json content, COCO box results, Detections per image, the ground truth, the
-    split folder); `mask`: a `mask` group config to score masks too (None: boxes only);
-    `handle_checkpoint`: the handle detector of the two-stage detector (`cascade`: its
-    settings), `checkpoint` then gives the movable parts; `hflip_tta`: every detector also sees
-    the mirrored images (`models.detector.predictor`; None: as each checkpoint records)."""
+    split folder); `categories`: only the images of these object categories; `mask`: a `mask`
+    group config to score masks too (None: boxes only); `handle_checkpoint`: the handle
+    detector of the two-stage detector (`cascade`: its settings), `checkpoint` then gives the
+    movable parts; `hflip_tta`: every detector also sees the mirrored images
+    (`models.detector.predictor`; None: as each checkpoint records)."""
     split_dir = coco_split_dir(dataset, split)
     with contextlib.redirect_stdout(io.StringIO()):
         gt = COCO(str(split_dir / "annotations.json"))
     if not gt.getImgIds():
         raise ValueError(f"{split_dir / 'annotations.json'} has no images")
+    if categories is not None:
+        gt = images_of_categories(gt, categories, split_dir / "annotations.json")
     low = {"score_threshold": score_threshold}
     if hflip_tta is not None:
         low["hflip_tta"] = bool(hflip_tta)
@@ -214,7 +236,7 @@ def evaluate_detector(checkpoint: Path, dataset: Path, split: str, *, score_thre
                "mask_stage": description, "mask_score_threshold": mask_score_threshold}
     summary = {"checkpoint": str(checkpoint),
                "handle_checkpoint": None if handle_checkpoint is None else str(handle_checkpoint),
-               "dataset": str(dataset), "split": split,
+               "dataset": str(dataset), "split": split, "categories": categories,
                "images": len(per_image), "annotations": len(gt.getAnnIds()),
                "detections": len(results), "score_threshold": score_threshold,
                "postprocess": detector.settings, "seconds_per_image": seconds, **metrics}
@@ -239,7 +261,8 @@ def run_eval(cfg, out_dir: Path) -> str:
         progress=bool(e.progress), device=str(e.device), mask=mask,
         mask_score_threshold=float(e.mask_score_threshold), handle_checkpoint=handles,
         cascade=OmegaConf.to_container(e.cascade, resolve=True) if e.get("cascade") else None,
-        hflip_tta=e.get("hflip_tta"))
+        hflip_tta=e.get("hflip_tta"),
+        categories=list(e.categories) if e.get("categories") is not None else None)
     out_dir = Path(out_dir)
     table = markdown_table(summary)
     paths = [write_json_atomic(out_dir / "results.json", summary),
