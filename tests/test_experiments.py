@@ -154,6 +154,8 @@ def test_rollouts_real_runs_its_chain_on_a_few_real_objects(partnet_public_dir, 
         "demo.detector.dataset_overrides": [
             *tiny_render, "dataset.coco_movable=[hinge_door,slider_drawer,hinge_lid,slider_lid]"],
         "demo.detector.overrides": [*TRAIN, *DETECTOR],
+        "demo.detector.eval_overrides": ["eval.progress=false",
+                                         "eval.categories=[dishwasher,table]"],
         "demo.rollout.overrides": [*cfg.demo.rollout.overrides, "eval.fronts_only=true",
                                    "eval.categories=[dishwasher,table]"],
     }.items():
@@ -180,7 +182,8 @@ def test_rollouts_real_runs_its_chain_on_a_few_real_objects(partnet_public_dir, 
     assert coco["annotations"] and {a["attributes"]["semantic"] for a in coco["annotations"]} \
         <= {"hinge_door", "slider_drawer", "hinge_lid", "slider_lid"}
     detection = json.loads((tmp_path / "detection" / "results.json").read_text())
-    assert detection and (tmp_path / "detection" / "table.md").is_file()
+    assert detection["categories"] == ["dishwasher", "table"]
+    assert set(detection["bbox_by_object_category"]) <= {"dishwasher", "table"}
     for stage, wanted in (("rollouts_real", {"dishwasher", "table"}),
                           ("rollouts_real_extra", extra)):
         with open(tmp_path / stage / "per_rollout.csv", newline="") as f:
