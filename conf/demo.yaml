@@ -75,7 +75,8 @@ demo:
     dataset_overrides: [dataset=small, dataset.views_per_object=8,
                         "dataset.coco_movable=[hinge_door,slider_drawer,hinge_lid,slider_lid]"]
     overrides: []              # vitacman-train overrides
-    eval_overrides: [eval.progress=false]
+    eval_overrides: [eval.progress=false]   # the held-out split's detection stage
+    val_overrides: [eval.progress=false]    # the val split's (detection_val)
     procedural:                # data procedural or both
       per_category: 24
       overrides: ["assets/storage_furniture=varied"]

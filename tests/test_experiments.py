@@ -162,7 +162,8 @@ def test_rollouts_real_runs_its_chain_on_a_few_real_objects(partnet_public_dir, 
         OmegaConf.update(cfg, key, value, merge=False)
     result = run_demo(cfg, log=lambda line: None)
     names = [r.name for r in result.records]
-    assert names[:4] == ["assets", "detector_dataset", "train_detector", "detection"]
+    assert names[:5] == ["assets", "detector_dataset", "train_detector", "detection_val",
+                         "detection"]
     assert "direction_extra" in names and "partnet_direction" not in names
     index = json.loads((tmp_path / "assets" / "index.json").read_text())
     objects = index["objects"] if isinstance(index, dict) else index

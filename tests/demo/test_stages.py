@@ -378,7 +378,7 @@ def test_detector_real_renders_trains_and_scores_the_detector_before_any_flow_st
     cut = names[:names.index(demo["until"]) + 1]
     expected = ["assets", "detector_dataset",
                 *(["detector_procedural_assets", "detector_procedural_dataset"]
-                  if data != "own" else []), "train_detector", "detection"]
+                  if data != "own" else []), "train_detector", "detection_val", "detection"]
     assert cut == expected
     by = {s.name: s for s in stages}
     rendered = by["detector_dataset"].overrides
@@ -400,6 +400,7 @@ def test_detector_real_renders_trains_and_scores_the_detector_before_any_flow_st
     assert f"eval.checkpoint={checkpoint}" in detection.overrides
     assert set(detection.after) == {"detector_dataset", "train_detector"}
     assert "eval.categories=[dishwasher,door,oven,table]" in detection.overrides
+    assert "eval.split=val" in by["detection_val"].overrides  # where levers are decided
     with pytest.raises(ValueError, match="own, procedural or both"):
         _stages(tmp_path, "experiment=detector_real", "demo.detector.data=real")
 

@@ -5,8 +5,8 @@ Stages (folders under `demo.root`, each a cached `Stage`):
                          or real PartNet-Mobility objects (`demo.assets.source`)
   detector_dataset,      where `demo.detector.enabled`: the detector's own views of the
   train_detector,        objects (and procedural ones: `demo.detector.data`), its training
-  detection              and its COCO mAP on the held-out split (before the flow stages:
-                         `demo.until=detection` runs the detector alone)
+  detection_val,         and its COCO mAP on the val split and the held-out split (before
+  detection              the flow stages: `demo.until=detection` runs the detector alone)
   dataset                rendered views (training categories train/val, held-out test)
   procedural_assets,     where `demo.train.data` is procedural or both: procedural objects
   procedural_dataset     (`demo.procedural`) rendered for the trainings only
@@ -183,8 +183,8 @@ def detector_stages(detector: Mapping, seed: int, root: Path) -> list[Stage]:
     """`demo.detector` (none where `enabled` is false): the detector's own views of the chain's
     objects (`detector_dataset`), its training (`train_detector`, on those views, on the
     procedural objects of `detector.procedural` rendered in `detector_procedural_*`, or on
-    both: `detector.data`) and its COCO mAP on the held-out split of `detector_dataset`
-    (`detection`)."""
+    both: `detector.data`) and its COCO mAP on the val split of `detector_dataset`
+    (`detection_val`, where levers are decided) and on its held-out split (`detection`)."""
     if not detector.get("enabled"):
         return []
     data = detector.get("data", "own")
@@ -220,6 +220,12 @@ def detector_stages(detector: Mapping, seed: int, root: Path) -> list[Stage]:
                   (f"seed={seed}", f"experiment={detector['experiment']}", *train, "logger=csv",
                    *_listed(detector.get("overrides"))),
                   ("checkpoints/best.ckpt",), after=after, title="Training: the part detector"),
+            Stage("detection_val", "eval",
+                  (f"seed={seed}", "eval=detection", f"eval.checkpoint={checkpoint}",
+                   f"eval.dataset={own}", "eval.split=val",
+                   *_listed(detector.get("val_overrides"))),
+                  ("results.json", "table.md"), after=("detector_dataset", "train_detector"),
+                  title="Part detection on the val split (COCO mAP: the decisions' split)"),
             Stage("detection", "eval",
                   (f"seed={seed}", "eval=detection", f"eval.checkpoint={checkpoint}",
                    f"eval.dataset={own}", "eval.split=test",
