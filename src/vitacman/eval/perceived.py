@@ -122,9 +122,10 @@ class Perception:
         ious = inter / np.maximum((masks | truth).sum((1, 2)), 1)
         if not len(ious) or ious.max() < s.match_iou:
             best = float(ious.max()) if len(ious) else 0.0
+            parts = len({p.movable_index for p in pairing.pairs})
             return Perceived(None, None, None,
                              f"detection: no detected part matches (best mask IoU {best:.2f} "
-                             f"< {s.match_iou:g}; {len(masks)} detected)", iou=best)
+                             f"< {s.match_iou:g}; {parts} detected)", iou=best)
         matched = pairing.pairs[int(ious.argmax())]
         iou = float(ious.max())
         v, u = np.asarray(view["pixels"]).T
