@@ -153,30 +153,46 @@ def training_data(demo: Mapping, seed: int, root: Path, stages: list[Stage]
     `stages`) or `both` (the chain's dataset and those together). Selection and scoring stay on
     the chain's own dataset."""
     data = demo["train"].get("data", "own")
-    if data not in ("own", "procedural", "both"):
+    if data not in DATA_CHOICES:
         raise ValueError(f"demo.train.data must be own, procedural or both, got {data!r}")
-    own = root / "dataset"
     if data == "own":
-        return (f"datamodule.dataset={own}",), ("dataset",)
-    procedural = demo["procedural"]
-    assets = root / "procedural_assets"
-    stages += [
-        Stage("procedural_assets", "assets",
+        return (f"datamodule.dataset={root / 'dataset'}",), ("dataset",)
+    more, rendered = procedural_stages(demo["procedural"], seed, root, "procedural_",
+                                       "the trainings")
+    stages += more
+    return data_overrides(data, root / "dataset", rendered)
+
+
+#: where a chain's nets or detector train: its own views, procedural ones, or both
+DATA_CHOICES = ("own", "procedural", "both")
+
+
+def procedural_stages(procedural: Mapping, seed: int, root: Path, prefix: str, purpose: str
+                      ) -> tuple[list[Stage], Path]:
+    """`<prefix>assets` (`procedural.per_category` procedural objects of each category) and
+    `<prefix>dataset` (their views) for `purpose`; and that dataset's root."""
+    assets, rendered = root / f"{prefix}assets", root / f"{prefix}dataset"
+    return [
+        Stage(f"{prefix}assets", "assets",
               (f"seed={seed}", f"assets.per_category={procedural['per_category']}",
                f"assets.output_dir={assets}", *_listed(procedural.get("overrides"))),
-              ("index.json",), title="Procedural objects for the trainings"),
-        Stage("procedural_dataset", "build",
+              ("index.json",), title=f"Procedural objects for {purpose}"),
+        Stage(f"{prefix}dataset", "build",
               (f"seed={seed}", f"assets.index={assets / 'index.json'}",
-               f"dataset.root={root / 'procedural_dataset'}",
-               *_listed(procedural.get("dataset_overrides"))),
-              ("manifest.json",), after=("procedural_assets",),
-              title="Rendered procedural dataset for the trainings"),
-    ]
+               f"dataset.root={rendered}", *_listed(procedural.get("dataset_overrides"))),
+              ("manifest.json",), after=(f"{prefix}assets",),
+              title=f"Rendered procedural dataset for {purpose}"),
+    ], rendered
+
+
+def data_overrides(data: str, own: Path, rendered: Path) -> tuple[tuple[str, ...],
+                                                                  tuple[str, ...]]:
+    """A training's datamodule overrides and the stages it waits for (those named as the
+    folders), on `rendered` (procedural) or on `own` with `rendered` joined (both)."""
     if data == "procedural":
-        return (f"datamodule.dataset={root / 'procedural_dataset'}",), ("procedural_dataset",)
-    return ((f"datamodule.dataset={own}",
-             f"datamodule.more_datasets=[{root / 'procedural_dataset'}]"),
-            ("dataset", "procedural_dataset"))
+        return (f"datamodule.dataset={rendered}",), (rendered.name,)
+    return ((f"datamodule.dataset={own}", f"datamodule.more_datasets=[{rendered}]"),
+            (own.name, rendered.name))
 
 
 def detector_stages(detector: Mapping, seed: int, root: Path) -> list[Stage]:
@@ -188,7 +204,7 @@ def detector_stages(detector: Mapping, seed: int, root: Path) -> list[Stage]:
     if not detector.get("enabled"):
         return []
     data = detector.get("data", "own")
-    if data not in ("own", "procedural", "both"):
+    if data not in DATA_CHOICES:
         raise ValueError(f"demo.detector.data must be own, procedural or both, got {data!r}")
     own = root / "detector_dataset"
     stages = [Stage("detector_dataset", "build",
@@ -198,22 +214,10 @@ def detector_stages(detector: Mapping, seed: int, root: Path) -> list[Stage]:
     if data == "own":
         train, after = (f"datamodule.dataset={own}",), ("detector_dataset",)
     else:
-        procedural = detector["procedural"]
-        assets, rendered = root / "detector_procedural_assets", root / "detector_procedural_dataset"
-        stages += [
-            Stage("detector_procedural_assets", "assets",
-                  (f"seed={seed}", f"assets.per_category={procedural['per_category']}",
-                   f"assets.output_dir={assets}", *_listed(procedural.get("overrides"))),
-                  ("index.json",), title="Procedural objects for the detector"),
-            Stage("detector_procedural_dataset", "build",
-                  (f"seed={seed}", f"assets.index={assets / 'index.json'}",
-                   f"dataset.root={rendered}", *_listed(procedural.get("dataset_overrides"))),
-                  ("manifest.json",), after=("detector_procedural_assets",),
-                  title="Rendered procedural views for the detector")]
-        train, after = (((f"datamodule.dataset={rendered}",), ("detector_procedural_dataset",))
-                        if data == "procedural" else
-                        ((f"datamodule.dataset={own}", f"datamodule.more_datasets=[{rendered}]"),
-                         ("detector_dataset", "detector_procedural_dataset")))
+        more, rendered = procedural_stages(detector["procedural"], seed, root,
+                                           "detector_procedural_", "the detector")
+        stages += more
+        train, after = data_overrides(data, own, rendered)
     checkpoint = root / "train_detector" / "checkpoints" / "best.ckpt"
     return [*stages,
             Stage("train_detector", "train",
