@@ -8,8 +8,9 @@
 # 17-21 min a net alone on 2 cores with averaged weights; 40 epochs: a lever kept on val),
 # the estimators' neighbourhood chosen on the training categories' validation views,
 # then the held-out categories scored once under the main protocol, each net's flow averaged
-# over 8 deals of the points (the held-out stage 33 min). A seed alone on this 2-core machine,
-# timed whole: 102.1 min (e1cf40f, 2026-12-20, a fresh checkout, every stage from scratch).
+# over 8 deals of the points (the held-out stage 8 min). A seed alone on this 2-core machine,
+# timed whole: 44.4 min (84910b4, 2026-12-25, a fresh checkout, every stage from scratch;
+# 102.1 min at e1cf40f before the speed work, with the same results).
 # Every stage resumes after a kill (vitacman.demo.stages). The recipe and its measurements:
 # docs/results/direction_cpu.md.
 task_name: table_direction_cpu
@@ -18,8 +19,7 @@ demo:
   root: ${paths.output_dir}/table_direction_cpu/seed${seed}
   jobs: 2                      # two stages at once, one core each: the trainings (one thread
                                # each) two by two, a study beside the last training, the tables
-                               # side by side; the same results as one at a time (not yet
-                               # timed whole: the 102 min above are jobs 1)
+                               # side by side; the same results as one at a time
   assets:
     per_category: 10
     overrides: ["assets/storage_furniture=varied"]
