@@ -31,7 +31,7 @@ import numpy as np
 from pycocotools import mask as mask_util
 
 from vitacman.data._atomic import write_bytes_atomic, write_json_atomic
-from vitacman.data.schema import SPLITS, check_view
+from vitacman.data.schema import SPLITS, check_view, semantic_labels
 
 HOLDABLE, MOVABLE = 1, 2
 CATEGORIES = [
@@ -58,10 +58,6 @@ def instance_masks(movable_image: np.ndarray, holdable_image: np.ndarray):
         yield MOVABLE, int(k), (movable_image == k) | handle
         if handle.any():
             yield HOLDABLE, int(k), handle
-
-
-def _text(value) -> str:
-    return value.decode("ascii") if isinstance(value, bytes | np.bytes_) else str(value)
 
 
 def _mask_fields(category_id: int, mask: np.ndarray) -> dict:
@@ -121,7 +117,7 @@ class CocoWriter:
         self.images.append({"id": image_id, "file_name": file_name, "width": width,
                             "height": height, "sample_id": sample["sample_id"],
                             "object_id": sample["object_id"], "category": sample["category"]})
-        semantics = [_text(s) for s in sample.get("part_semantic", ())]
+        semantics = semantic_labels(sample.get("part_semantic", np.zeros(0, "S1")))
         instances = instance_masks(sample["movable_image"], sample["holdable_image"])
         for category_id, k, mask in instances:
             semantic = semantics[k - 1] if k <= len(semantics) else None

@@ -218,24 +218,29 @@ def detector_stages(detector: Mapping, seed: int, root: Path) -> list[Stage]:
                                            "detector_procedural_", "the detector")
         stages += more
         train, after = data_overrides(data, own, rendered)
-    checkpoint = root / "train_detector" / "checkpoints" / "best.ckpt"
-    return [*stages,
-            Stage("train_detector", "train",
-                  (f"seed={seed}", f"experiment={detector['experiment']}", *train, "logger=csv",
-                   *_listed(detector.get("overrides"))),
-                  ("checkpoints/best.ckpt",), after=after, title="Training: the part detector"),
-            Stage("detection_val", "eval",
-                  (f"seed={seed}", "eval=detection", f"eval.checkpoint={checkpoint}",
-                   f"eval.dataset={own}", "eval.split=val",
-                   *_listed(detector.get("val_overrides"))),
-                  ("results.json", "table.md"), after=("detector_dataset", "train_detector"),
-                  title="Part detection on the val split (COCO mAP: the decisions' split)"),
-            Stage("detection", "eval",
-                  (f"seed={seed}", "eval=detection", f"eval.checkpoint={checkpoint}",
-                   f"eval.dataset={own}", "eval.split=test",
-                   *_listed(detector.get("eval_overrides"))),
-                  ("results.json", "table.md"), after=("detector_dataset", "train_detector"),
-                  title="Part detection on the held-out categories (COCO mAP)")]
+    stages.append(Stage("train_detector", "train",
+                        (f"seed={seed}", f"experiment={detector['experiment']}", *train,
+                         "logger=csv", *_listed(detector.get("overrides"))),
+                        ("checkpoints/best.ckpt",), after=after,
+                        title="Training: the part detector"))
+    for name, split, overrides, title in (
+            ("detection_val", "val", "val_overrides", "the val split (COCO mAP: the decisions' "
+                                                      "split)"),
+            ("detection", "test", "eval_overrides", "the held-out categories (COCO mAP)")):
+        stages.append(Stage(name, "eval",
+                            (f"seed={seed}", "eval=detection",
+                             f"eval.checkpoint={detector_checkpoint(root)}",
+                             f"eval.dataset={own}", f"eval.split={split}",
+                             *_listed(detector.get(overrides))),
+                            ("results.json", "table.md"),
+                            after=("detector_dataset", "train_detector"),
+                            title=f"Part detection on {title}"))
+    return stages
+
+
+def detector_checkpoint(root: Path) -> Path:
+    """The checkpoint the chain's `train_detector` stage keeps (its best val mAP)."""
+    return root / "train_detector" / "checkpoints" / "best.ckpt"
 
 
 def end_to_end(demo: Mapping, root: Path) -> tuple[list[str], tuple[str, ...]]:
@@ -246,9 +251,9 @@ def end_to_end(demo: Mapping, root: Path) -> tuple[list[str], tuple[str, ...]]:
     if not (demo.get("detector") or {}).get("enabled"):
         raise ValueError("demo.rollout.end_to_end needs the chain's detector: demo.detector."
                          "enabled=true")
-    checkpoint = root / "train_detector" / "checkpoints" / "best.ckpt"
     return (["eval.perception.enabled=true",
-             f"eval.perception.detector.checkpoint={checkpoint}"], ("train_detector",))
+             f"eval.perception.detector.checkpoint={detector_checkpoint(root)}"],
+            ("train_detector",))
 
 
 def assets_stage(assets: Mapping, seed: int, root: Path) -> Stage:

@@ -173,20 +173,26 @@ def settings_key(ev: Mapping, seed: int) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
+def method_direction(method, view: Mapping, part_id: int, grasp_cam: np.ndarray,
+                     T_world_cam: np.ndarray) -> tuple[np.ndarray | None, str]:
+    """One method's direction for part `part_id` of the view (points, normals, movable ids),
+    estimated at grasp_cam (3,) camera frame: (direction (3,) world frame, "") or (None, why
+    not)."""
+    try:
+        d, info = method.estimator.estimate(view["points"], view["normals"],
+                                            view["movable"] == part_id,
+                                            method.flow(view, part_id), grasp_cam)
+    except ValueError as err:
+        return None, f"direction: bad input: {err}"
+    return ((T_world_cam[:3, :3] @ np.asarray(d, np.float64), "") if info["valid"]
+            else (None, f"direction: {info['reason']}"))
+
+
 def initial_directions(view: Mapping, part_id: int, grasp_cam: np.ndarray, methods: list,
                        truth_world: np.ndarray, angles: list[float], T_world_cam: np.ndarray,
                        rng: np.random.Generator) -> dict[str, tuple[np.ndarray | None, str]]:
     """method name -> (direction (3,) world frame, "") or (None, why not)."""
-    out = {}
-    movable = view["movable"] == part_id
-    for method in methods:
-        try:
-            d, info = method.estimator.estimate(view["points"], view["normals"], movable,
-                                                method.flow(view, part_id), grasp_cam)
-            out[method.name] = ((T_world_cam[:3, :3] @ np.asarray(d, np.float64), "")
-                                if info["valid"] else (None, f"direction: {info['reason']}"))
-        except ValueError as err:
-            out[method.name] = (None, f"direction: bad input: {err}")
+    out = {m.name: method_direction(m, view, part_id, grasp_cam, T_world_cam) for m in methods}
     for angle in angles:
         out[f"oracle_rotated_{angle:g}"] = (rotated(truth_world, angle, rng), "")
     return out
@@ -291,21 +297,13 @@ def _perceived_rollouts(world: RolloutWorld, part_id: int, base: dict, view: Map
     gripper, settings, home = gripper_cfg
     seen = perception.perceive(view, part_id, gripper, home, settings)
     chosen = [m for m in methods if m.name in cfg["perception"]["methods"]]
-    directions = {}
-    for method in chosen:
-        if seen.reason:
-            directions[E2E + method.name] = (None, seen.reason)
-            continue
+    if seen.reason:
+        directions = {E2E + m.name: (None, seen.reason) for m in chosen}
+    else:  # the view's points with the perceived part as part 1
         cloud = {"points": view["points"], "normals": view["normals"],
-                 "movable": seen.movable.astype(np.int16), "pixels": view["pixels"]}
-        try:
-            d, info = method.estimator.estimate(view["points"], view["normals"], seen.movable,
-                                                method.flow(cloud, 1), seen.grasp.grasp_point)
-            directions[E2E + method.name] = (
-                (T_world_cam[:3, :3] @ np.asarray(d, np.float64), "") if info["valid"]
-                else (None, f"direction: {info['reason']}"))
-        except ValueError as err:
-            directions[E2E + method.name] = (None, f"direction: bad input: {err}")
+                 "movable": seen.movable.astype(np.int16)}
+        directions = {E2E + m.name: method_direction(m, cloud, 1, seen.grasp.grasp_point,
+                                                     T_world_cam) for m in chosen}
     hand = ((T_world_cam @ seen.grasp.T_cam_gripper, seen.grasp.width) if seen.grasp
             else (None, np.nan))
     extra = {"perception": perception.name, "perception_flag": seen.flag,
