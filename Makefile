@@ -28,7 +28,7 @@ $(STAMP): pyproject.toml Makefile constraints.txt
 		echo "setup: no GPU, installing the CPU wheel $(TORCH_SPEC)"; \
 		$(BIN)/python -m pip install -q "$(TORCH_SPEC)"; \
 	fi
-	$(BIN)/python -m pip install -q -e '.[dev]' -c constraints.txt
+	$(BIN)/python -m pip install -q -e '.[dev,vision]' -c constraints.txt
 	@touch $(STAMP)
 
 # constraints.txt: the exact versions `make setup` resolved when the tests last passed (torch

@@ -74,8 +74,8 @@ CASES = {
         "vitacman-infer", lambda f: capture_args(f, f["color"]) + [
             "detector=prompts", f"detector.prompts={f['boxes']}",
             "capture.depth_refiner=depth_anything_v2",
-            f"capture.refiner.checkpoint={f['root'] / 'da2'}"],
-        "da2: Depth Anything V2 checkpoint folder not found"),
+            f"capture.refiner.checkpoint={f['root'] / 'da2.pth'}"],
+        "da2.pth: Depth Anything V2 checkpoint not found"),
 }
 
 

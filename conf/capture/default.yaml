@@ -15,8 +15,13 @@ max_footprint: 4        # registration: colour pixels a side one depth pixel may
 footprint_scale: 1.2    # registration: growth of a depth pixel's footprint (no cracks)
 depth_refiner: none     # none | depth_anything_v2
 refiner:
-  checkpoint: null      # depth_anything_v2: a local transformers checkpoint folder
+  checkpoint: null      # depth_anything_v2: the released file (depth_anything_v2_vitl.pth)
   device: cpu
+  model:                # its layout (the Vi-TacMan README's) and input size
+    encoder: vitl       # vits | vitb | vitl
+    features: 256
+    out_channels: [256, 512, 1024, 1024]
+    input_size: 518     # the shorter side is resized to at least this (multiples of 14)
   iterations: 500       # RANSAC hypotheses
   threshold: null       # RANSAC inlier band in sensor disparity (1/m); null = 2% of the median
   seed: 0

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from vitacman.capture import (
-    DepthAnythingV2Refiner,
     NoRefiner,
     RelativeDepthRefiner,
     make_refiner,
@@ -89,18 +88,16 @@ def test_refiner_interface_none_and_stand_in_model():
         make_refiner("magic")
 
 
-def test_depth_anything_needs_transformers_and_a_checkpoint_before_any_work(tmp_path):
-    """Both are checked when the refiner is made, before a capture is processed."""
-    import importlib.util
+def test_depth_anything_needs_its_file_and_transformers_before_any_work(tmp_path, monkeypatch):
+    """Both are checked when the refiner is made, before a capture is processed (the file's
+    layout too: tests/capture/test_depth_anything.py)."""
+    import sys
 
-    with pytest.raises(FileNotFoundError, match=r"da2: Depth Anything V2 checkpoint folder"):
-        make_refiner("depth_anything_v2", checkpoint=tmp_path / "da2")
-    (tmp_path / "da2").mkdir()
-    if importlib.util.find_spec("transformers") is None:
-        with pytest.raises(ValueError, match=r"pip install transformers.*checkpoint"):
-            make_refiner("depth_anything_v2", checkpoint=tmp_path / "da2")
-    else:
-        refiner = make_refiner("depth_anything_v2", checkpoint=tmp_path / "da2")
-        assert isinstance(refiner, DepthAnythingV2Refiner)
+    with pytest.raises(FileNotFoundError, match=r"da2.pth: Depth Anything V2 checkpoint not"):
+        make_refiner("depth_anything_v2", checkpoint=tmp_path / "da2.pth")
+    (tmp_path / "da2.pth").write_bytes(b"")
+    monkeypatch.setitem(sys.modules, "transformers", None)  # the library does not import
+    with pytest.raises(ValueError, match=r"needs the `transformers` library"):
+        make_refiner("depth_anything_v2", checkpoint=tmp_path / "da2.pth")
     with pytest.raises(ValueError, match="checkpoint"):
         make_refiner("depth_anything_v2")

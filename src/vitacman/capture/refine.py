@@ -10,7 +10,7 @@ Refiners share one interface: `refiner(rgb, sensor_depth) -> RefinedDepth`.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -158,57 +158,43 @@ class RelativeDepthRefiner:
 
 
 class DepthAnythingV2Refiner(RelativeDepthRefiner):
-    """Depth Anything V2 (relative, disparity-like output) through `transformers`, loaded
-    from a local checkpoint folder (no download). Imports transformers on first use."""
+    """Depth Anything V2 (`vitacman.capture.depth_anything`) from the authors' released file (a
+    state dict of the Depth-Anything-V2 repository's layout, e.g. depth_anything_v2_vitl.pth),
+    scaled to the sensor. The file, the `transformers` library and the file's layout are
+    checked when the refiner is made, before any capture is read."""
 
-    def __init__(self, checkpoint: str | Path, device: str = "cpu", **fit) -> None:
-        """Checks the checkpoint folder and the `transformers` library at once, before any
-        capture is processed."""
+    def __init__(self, checkpoint: str | Path, device: str = "cpu", layout=None,
+                 input_size: int = 518, **fit) -> None:
+        """layout: a `depth_anything.Layout` (None: the release's, vitl)."""
         import importlib.util
 
-        super().__init__(self._predict, **fit)
+        from vitacman.capture.depth_anything import DepthAnythingV2, Layout
+
         self.checkpoint = Path(checkpoint)
-        self.device = device
-        self._model = None
-        self._processor = None
-        if not self.checkpoint.is_dir():
-            raise FileNotFoundError(f"{self.checkpoint}: Depth Anything V2 checkpoint folder not "
-                                    "found (a local transformers checkpoint is required)")
+        self.layout = layout or Layout.of("vitl", 256, (256, 512, 1024, 1024))
+        if not self.checkpoint.is_file():
+            raise FileNotFoundError(f"{self.checkpoint}: Depth Anything V2 checkpoint not found "
+                                    "(the released .pth, e.g. depth_anything_v2_vitl.pth)")
         if importlib.util.find_spec("transformers") is None:
-            raise ValueError(
-                "the Depth Anything V2 refiner needs the `transformers` library: "
-                "`pip install transformers`, and give a local checkpoint folder (e.g. "
-                "depth-anything/Depth-Anything-V2-Small-hf downloaded beforehand) as "
-                "`checkpoint`; or use depth_refiner=none")
-
-    def _load(self) -> None:
-        import transformers
-
-        self._processor = transformers.AutoImageProcessor.from_pretrained(
-            str(self.checkpoint), local_files_only=True)
-        self._model = transformers.AutoModelForDepthEstimation.from_pretrained(
-            str(self.checkpoint), local_files_only=True).to(self.device).eval()
-
-    def _predict(self, rgb: np.ndarray) -> np.ndarray:
-        if self._model is None:
-            self._load()
-        import torch
-
-        inputs = self._processor(images=rgb, return_tensors="pt").to(self.device)
-        with torch.no_grad():
-            out = self._model(**inputs).predicted_depth  # (1, h, w) relative disparity
-        out = torch.nn.functional.interpolate(out[:, None], size=rgb.shape[:2], mode="bicubic",
-                                              align_corners=False)
-        return out[0, 0].cpu().numpy().astype(np.float64)
+            raise ValueError("the Depth Anything V2 refiner needs the `transformers` library "
+                             "(make setup installs it); or use depth_refiner=none")
+        self.model = DepthAnythingV2.from_file(self.checkpoint, self.layout, input_size, device)
+        super().__init__(self.model, **fit)
 
 
 def make_refiner(name: str | None, checkpoint: str | Path | None = None, device: str = "cpu",
-                 **fit) -> DepthRefiner:
-    """`none` | `depth_anything_v2` (needs `checkpoint`, a local folder)."""
+                 model: Mapping | None = None, **fit) -> DepthRefiner:
+    """`none` | `depth_anything_v2` (needs `checkpoint`, the released .pth; `model`: its
+    encoder, features, out_channels and input_size)."""
     if name in ("none", None):
         return NoRefiner()
     if name == "depth_anything_v2":
         if checkpoint is None:
             raise ValueError("depth_refiner=depth_anything_v2 needs a local checkpoint path")
-        return DepthAnythingV2Refiner(checkpoint, device, **fit)
+        from vitacman.capture.depth_anything import Layout
+
+        model = dict(model or {})
+        input_size = model.pop("input_size", 518)
+        layout = Layout.of(**model) if model else None
+        return DepthAnythingV2Refiner(checkpoint, device, layout, input_size, **fit)
     raise ValueError(f"unknown depth refiner {name!r} (expected 'none' or 'depth_anything_v2')")

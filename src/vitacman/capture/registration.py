@@ -369,7 +369,8 @@ def frame_from_config(cfg) -> RGBDFrame:
     """The `capture` config group (conf/capture/default.yaml) -> the processed frame."""
     r = cfg.get("refiner") or {}  # first: its weights and library are checked before any work
     refiner = make_refiner(cfg.get("depth_refiner", "none"), checkpoint=r.get("checkpoint"),
-                           device=r.get("device", "cpu"), iterations=r.get("iterations", 500),
+                           device=r.get("device", "cpu"), model=r.get("model"),
+                           iterations=r.get("iterations", 500),
                            threshold=r.get("threshold"), seed=r.get("seed", 0))
     raw = read_capture(cfg["color"], cfg["depth"], cfg["camera"])
     return process_capture(raw, cfg.get("edge_threshold", 0.03),
