@@ -11,7 +11,7 @@
 # extra categories in the test split), the movable class cut to the direction protocol's
 # fronts (door, drawer, lid: knobs, buttons, trays and shelves are no instance, so a box on
 # them is a false positive), detector_cpu's model trained from scratch on the real training
-# objects (at most 24 epochs and 2 h 55 min, the best val mAP kept; resumable), then COCO mAP
+# objects (14 epochs, at most 1 h 58 min, the best val mAP kept; resumable), then COCO mAP
 # on the paper's four held-out categories in the paper's columns (mAP, AP50, AP75, AP S/M/L,
 # per class and per category).
 # Results: docs/results/detector_real.md.
@@ -29,5 +29,5 @@ demo:
     dataset_overrides: [dataset=small, dataset.views_per_object=20, dataset.max_points=2048,
                         "dataset.split_cameras={train: {views_per_object: 60}}",
                         "dataset.coco_movable=[hinge_door,slider_drawer,hinge_lid,slider_lid]"]
-    overrides: [trainer.max_epochs=24, "trainer.max_time=00:02:55:00"]
+    overrides: [trainer.max_epochs=14, "trainer.max_time=00:01:58:00"]
     eval_overrides: [eval.progress=false, "eval.categories=[dishwasher,door,oven,table]"]
