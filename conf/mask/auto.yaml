@@ -1,10 +1,10 @@
 # The mask stage (vitacman.perception.masks): detection boxes -> part masks.
-# auto: SAM2 with box prompts when sam2.checkpoint is set and the sam2 package imports, else the
+# auto: SAM2 with box prompts when sam2.checkpoint is set (and transformers imports), else the
 # depth- and colour-consistent region inside each box (no learned weights).
 name: auto
 sam2:
-  checkpoint: null      # a local SAM2 checkpoint, e.g. /models/sam2.1_hiera_large.pt
-  model_cfg: configs/sam2.1/sam2.1_hiera_l.yaml   # its config name in the sam2 package
+  checkpoint: null      # the released SAM2.1 file, e.g. /models/sam2.1_hiera_large.pt
+  size: large           # its trunk: tiny | small | base_plus | large
   device: cpu
   max_hole_area: null   # fill holes up to this many pixels (null = all)
 region:

@@ -141,11 +141,11 @@ def test_make_masker_picks_the_stage(tmp_path, monkeypatch):
         make_masker({"name": "sam2", "sam2": {"checkpoint": str(tmp_path / "nothere.pt")}})
     ckpt = tmp_path / "sam2.pt"
     ckpt.write_bytes(b"weights")
-    monkeypatch.setitem(sys.modules, "sam2", None)  # the package does not import
-    with pytest.warns(UserWarning, match="sam2 does not import"):
+    monkeypatch.setitem(sys.modules, "transformers", None)  # the library does not import
+    with pytest.warns(UserWarning, match="sam2 cannot run: transformers does not import"):
         masker, why = make_masker({"name": "auto", "sam2": {"checkpoint": str(ckpt)}})
-    assert isinstance(masker, RegionMasker) and "sam2 does not import" in why
-    with pytest.raises(ValueError, match="pip install sam2"):
+    assert isinstance(masker, RegionMasker) and "transformers does not import" in why
+    with pytest.raises(ValueError, match="transformers does not import.*make setup"):
         make_masker({"name": "sam2", "sam2": {"checkpoint": str(ckpt)}})
     with pytest.raises(ValueError, match="ground truth"):
         make_masker({"name": "ground_truth"})

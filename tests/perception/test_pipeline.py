@@ -513,3 +513,47 @@ def test_the_official_detector_runs_through_the_pipeline(capture, tmp_path):
     with pytest.raises(ValueError, match="detector.backbone_checkpoint"):
         run_from_config(_compose(paths, "detector=official", f"detector.checkpoint={detr}"),
                         tmp_path / "run")
+
+
+def test_sam2_and_depth_anything_run_through_the_pipeline(capture, tmp_path):
+    """mask=sam2 and capture.depth_refiner=depth_anything_v2, each a released-layout file of a
+    reduced-width model (random weights), through vitacman-infer's config: the refined depth
+    fitted to the sensor, one SAM2 mask a box, the stage timings."""
+    from dataclasses import asdict
+
+    import torch
+
+    from capture.test_depth_anything import SMALL as DA_SMALL
+    from capture.test_depth_anything import released_state as da_state
+    from perception.test_sam2_model import SMALL as SAM_SMALL
+    from perception.test_sam2_model import released_state as sam_state
+    from vitacman.capture.depth_anything import build_model
+    from vitacman.perception import run_from_config
+
+    pytest.importorskip("transformers", reason="the `vision` extra (make setup installs it)")
+    torch.manual_seed(0)
+    depth_file, sam_file = tmp_path / "da2.pth", tmp_path / "sam2.pt"
+    torch.save(da_state(build_model(DA_SMALL), DA_SMALL), depth_file)
+    torch.save({"model": sam_state(SAM_SMALL)[0]}, sam_file)
+
+    def mapping(layout):
+        return "{" + ",".join(f"{k}:{list(v) if isinstance(v, tuple) else v}"
+                              for k, v in asdict(layout).items()) + "}"
+
+    synthetic, paths = capture
+    cfg = _compose(paths, f"capture.ground_truth={paths['ground_truth']}",
+                   "detector=ground_truth", "mask=sam2", f"mask.sam2.checkpoint={sam_file}",
+                   f"mask.sam2.size={mapping(SAM_SMALL)}",
+                   "capture.depth_refiner=depth_anything_v2",
+                   f"capture.refiner.checkpoint={depth_file}", "~capture.refiner.model",
+                   f"+capture.refiner.model={mapping(DA_SMALL)[:-1]},input_size:70}}")
+    result, written = run_from_config(cfg, tmp_path / "run")
+    refined = result.frame.refinement
+    assert np.isfinite(refined.scale) and refined.inliers.any()
+    assert result.frame.depth.shape == synthetic.ground_truth.movable_ids.shape
+    masks = result.detections.masks
+    assert masks.shape == (len(result.detections), *result.frame.depth.shape)
+    assert masks.dtype == bool and len(result.detections) >= 2
+    assert result.mask_stage.startswith("sam2")
+    timings = json.loads(written["timings"].read_text())
+    assert {"refine", "masks"} <= set(timings["seconds"])

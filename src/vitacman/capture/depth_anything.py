@@ -56,7 +56,17 @@ class Layout:
     mlp_ratio: int = 4
 
     @classmethod
-    def of(cls, encoder: str, features: int, out_channels) -> Layout:
+    def of(cls, encoder: str | None = None, features: int = 256,
+           out_channels=(256, 512, 1024, 1024), **sizes) -> Layout:
+        """A released encoder's name (vits | vitb | vitl) with the head's sizes; without one,
+        every field given (e.g. a config's; tests)."""
+        if encoder is None:
+            return cls(features=int(features), out_channels=tuple(out_channels),
+                       **{k: v if isinstance(v, str | int | float) else tuple(v)
+                          for k, v in sizes.items()})
+        if sizes:
+            raise ValueError(f"Depth Anything V2: give the encoder {encoder!r} or its sizes, "
+                             f"not both ({sorted(sizes)})")
         if encoder not in ENCODERS:
             raise ValueError(f"Depth Anything V2 encoder {encoder!r} is not supported "
                              f"(expected one of {sorted(ENCODERS)})")

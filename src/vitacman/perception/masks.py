@@ -3,8 +3,8 @@
 `masker(rgb, depth, detections) -> detections.with_masks(masks)`, with rgb (H, W, 3) uint8 and
 depth (H, W) float32 metres (0 = invalid) of the undistorted colour frame, boxes in its pixels.
 
-- `Sam2Masker`: SAM2 (the `sam2` package) prompted with each box, holes filled; needs a local
-  checkpoint.
+- `Sam2Masker`: SAM2 (the released checkpoint through `vitacman.perception.sam2_model`)
+  prompted with each box, holes filled; needs a local checkpoint.
 - `RegionMasker`: no learned weights. Inside the box, neighbouring pixels are linked where
   their depths agree (relative jump below `depth_tolerance`) and their colours agree (CIELAB
   distance below `color_tolerance`); the linked region that covers most of the box's centre is
@@ -179,50 +179,31 @@ class RegionMasker:
 
 # --------------------------------------------------------------------------------------- SAM2
 class Sam2Masker:
-    """SAM2 with box prompts (the `sam2` package), holes up to `max_hole_area` filled (all when
-    None). checkpoint: a local SAM2 checkpoint (.pt); model_cfg: its SAM2 config name (e.g.
-    "configs/sam2.1/sam2.1_hiera_l.yaml")."""
+    """SAM2 with box prompts, holes up to `max_hole_area` filled (all when None). checkpoint: the
+    released file (sam2.1_hiera_*.pt); size: its trunk (`sam2_model.HieraLayout.of`: a name,
+    or the fields). The file is loaded, and its layout checked, when the masker is made."""
 
     name = "sam2"
 
-    def __init__(self, checkpoint: str | Path, model_cfg: str, device: str = "cpu",
+    def __init__(self, checkpoint: str | Path, size="large", device: str = "cpu",
                  max_hole_area: int | None = None) -> None:
         path = Path(checkpoint)
         if not path.is_file():
             raise FileNotFoundError(f"SAM2 checkpoint {path} does not exist")
-        from sam2.sam2_image_predictor import SAM2ImagePredictor
+        import transformers  # noqa: F401  (ImportError: make_masker's fallback)
 
-        self.predictor = SAM2ImagePredictor(_build_sam2(model_cfg, path, device))
+        from vitacman.perception.sam2_model import HieraLayout, Sam2BoxPredictor, load_released
+
+        self.predictor = Sam2BoxPredictor(load_released(path, HieraLayout.of(size)), device)
         self.max_hole_area = max_hole_area
 
     def __call__(self, rgb: np.ndarray, depth: np.ndarray, detections: Detections) -> Detections:
         _check(rgb, depth, detections)
         masks = np.zeros((len(detections), *detections.image_size), bool)
         if len(detections):
-            self.predictor.set_image(np.asarray(rgb, np.uint8))
-            pred, _, _ = self.predictor.predict(box=detections.boxes_xyxy.astype(np.float32),
-                                                multimask_output=False)
-            pred = np.asarray(pred).reshape(len(detections), *detections.image_size) > 0
+            pred = self.predictor(np.asarray(rgb, np.uint8), detections.boxes_xyxy)
             masks = np.stack([fill_holes(m, self.max_hole_area) for m in pred])
         return detections.with_masks(masks)
-
-
-def _build_sam2(model_cfg: str, checkpoint: Path, device: str):
-    """SAM2's `build_sam2`, which composes its config through Hydra's global state: inside a
-    Hydra app (vitacman-infer) that state points at our configs, so SAM2's own config module is
-    put in place for the call and the previous state restored after it."""
-    from hydra import initialize_config_module
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.initialize import get_gh_backup, restore_gh_from_backup
-    from sam2.build_sam import build_sam2
-
-    backup = get_gh_backup()
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_module("sam2", version_base="1.2"):
-            return build_sam2(model_cfg, str(checkpoint), device=device)
-    finally:
-        restore_gh_from_backup(backup)
 
 
 # ------------------------------------------------------------------------------- ground truth
@@ -301,7 +282,7 @@ class GroundTruthMasker:
 def make_masker(cfg: Mapping, ground_truth=None):
     """The mask stage of the `mask` config group: name auto | sam2 | region | ground_truth.
 
-    auto: SAM2 when `sam2.checkpoint` is set and the package imports, else the region stage
+    auto: SAM2 when `sam2.checkpoint` is set and `transformers` imports, else the region stage
     (with a warning when a checkpoint was given but SAM2 cannot run). ground_truth needs a
     `vitacman.capture.ground_truth.CaptureGroundTruth`. Returns (masker, description).
     """
@@ -316,14 +297,14 @@ def make_masker(cfg: Mapping, ground_truth=None):
             "ground truth (rendered part ids)"
     if name in ("auto", "sam2") and sam.get("checkpoint"):
         try:
-            masker = Sam2Masker(sam["checkpoint"], sam.get("model_cfg"), sam.get("device", "cpu"),
-                                sam.get("max_hole_area"))
+            masker = Sam2Masker(sam["checkpoint"], sam.get("size", "large"),
+                                sam.get("device", "cpu"), sam.get("max_hole_area"))
             return masker, f"sam2 ({sam['checkpoint']})"
         except ImportError as err:
             if name == "sam2":
-                raise ValueError(f"mask=sam2: the sam2 package does not import ({err}); "
-                                 "pip install sam2, or use mask=region") from None
-            why = f"sam2 does not import ({err})"
+                raise ValueError(f"mask=sam2: transformers does not import ({err}); make "
+                                 "setup installs it, or use mask=region") from None
+            why = f"sam2 cannot run: transformers does not import ({err})"
             warnings.warn(f"mask stage: {why}; using the depth/colour region instead",
                           stacklevel=2)
     elif name == "sam2":
