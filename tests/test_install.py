@@ -18,7 +18,8 @@ def _name(requirement: str) -> str:
 
 def test_every_dependency_is_pinned_and_installed_at_its_pin():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    wanted = {_name(r) for r in project["dependencies"] + project["optional-dependencies"]["dev"]}
+    extras = project["optional-dependencies"]  # make setup installs every extra
+    wanted = {_name(r) for r in project["dependencies"] + sum(extras.values(), [])}
     pins = {}
     for line in (ROOT / "constraints.txt").read_text().splitlines():
         if line and not line.startswith("#"):
