@@ -96,3 +96,21 @@ def test_an_experiment_that_switches_a_group_is_checked_against_that_group(tmp_p
     with pytest.raises(ValueError, match=r"^eval.controllers must be a list, got 'tacman' "
                                          r"\(its default is \['tacman', 'open_loop', 'oracle'\]\)"):
         compose("eval", [path, "experiment=mine"], check_types=True)
+
+
+@pytest.mark.parametrize("variant,sign_from", [("vitacman_signed", "mean_flow"),
+                                               ("vitacman_normal_signed", "normals")])
+def test_a_variant_of_ours_follows_ours_settings(variant, sign_from):
+    """A variant added beside Ours takes Ours' checkpoint, points, passes and neighbourhood,
+    also when they are set on the command line, and differs only in its sign rule."""
+    cfg = compose("eval", [f"+method@eval.methods.{variant}={variant}",
+                           "eval.methods.vitacman.checkpoint=/nets/best.ckpt",
+                           "eval.methods.vitacman.num_points=1024",
+                           "eval.methods.vitacman.passes=8",
+                           "eval.methods.vitacman.estimator.k=128"])
+    ours, other = cfg.eval.methods.vitacman, cfg.eval.methods[variant]
+    assert other.name == variant and other.checkpoint == ours.checkpoint == "/nets/best.ckpt"
+    assert (other.num_points, other.passes, other.estimator.k) == (1024, 8, 128)
+    estimator = instantiate(other.estimator)
+    assert estimator.k == 128 and estimator.sign_from == sign_from
+    assert instantiate(ours.estimator).sign_from is None

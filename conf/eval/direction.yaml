@@ -1,5 +1,6 @@
 # The direction table: every method on every (view, movable part) of a split. A variant of
 # Ours beside it: vitacman-eval +method@eval.methods.vitacman_signed=vitacman_signed ...
+# (or vitacman_normal_signed: docs/direction_benchmark.md)
 #   vitacman-eval eval=direction eval.dataset=data/datasets/<name>/manifest.json
 #   vitacman-eval eval.methods.vitacman.checkpoint=outputs/train/.../last.ckpt
 defaults:

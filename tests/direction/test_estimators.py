@@ -231,7 +231,7 @@ def test_unknown_estimator_name():
 
 
 def test_the_signed_variant_turns_round_only_against_the_mean_flow(rng):
-    """sign_from_mean_flow: on a rigid door flow nothing changes; on a part turning about its
+    """sign_from="mean_flow": on a rigid door flow nothing changes; on a part turning about its
     middle plus a small drift, the direction at an edge points against the mean flow (the
     drift) and the variant turns it round."""
     points, normals, movable, holdable = door_scene(rng)
@@ -239,7 +239,7 @@ def test_the_signed_variant_turns_round_only_against_the_mean_flow(rng):
     flow = np.where(movable[:, None], apply_transform(T, points) - points, 0.0)
     g = points[holdable].mean(0)
     plain = VitacmanEstimator().estimate(points, normals, movable, flow, g)
-    signed = VitacmanEstimator(sign_from_mean_flow=True).estimate(points, normals, movable,
+    signed = VitacmanEstimator(sign_from="mean_flow").estimate(points, normals, movable,
                                                                   flow, g)
     np.testing.assert_array_equal(plain.direction, signed.direction)
     assert not signed.info["flipped"]
@@ -249,8 +249,34 @@ def test_the_signed_variant_turns_round_only_against_the_mean_flow(rng):
     flow = flow + movable[:, None] * (-1e-4 * np.sign(plain.direction[2])) * np.array([0, 0, 1.0])
     edge = points[movable][points[movable][:, 0].argmax()]
     plain = VitacmanEstimator().estimate(points, normals, movable, flow, edge)
-    signed = VitacmanEstimator(sign_from_mean_flow=True).estimate(points, normals, movable,
+    signed = VitacmanEstimator(sign_from="mean_flow").estimate(points, normals, movable,
                                                                   flow, edge)
     assert np.dot(plain.direction, flow[movable].mean(0)) < 0
     np.testing.assert_allclose(signed.direction, -plain.direction)
     assert signed.info["flipped"]
+
+
+def test_the_normal_signed_variant_turns_a_reversed_flow_round(rng):
+    """sign_from="normals": a flow that opens the door the right way is left as it is; the same
+    flow reversed (a flip of the net's) points into the door's face, and the variant turns it
+    round onto the plain estimate of the right flow. Without normals it is an error."""
+    points, normals, movable, holdable = door_scene(rng)
+    T = joint_transform("revolute", [0, 1.0, 0], [-0.25, 0, 1.2], 0.05)
+    flow = np.where(movable[:, None], apply_transform(T, points) - points, 0.0)
+    g = points[holdable].mean(0)
+    face = normals[movable].mean(0)
+    plain = VitacmanEstimator().estimate(points, normals, movable, flow, g)
+    assert np.dot(plain.direction, face) > 0  # the scene's door opens out of its face
+    signed = VitacmanEstimator(sign_from="normals")
+    right = signed.estimate(points, normals, movable, flow, g)
+    np.testing.assert_array_equal(right.direction, plain.direction)
+    assert not right.info["flipped"]
+    reversed_plain = VitacmanEstimator().estimate(points, normals, movable, -flow, g)
+    assert np.dot(reversed_plain.direction, face) < 0
+    turned = signed.estimate(points, normals, movable, -flow, g)
+    assert turned.info["flipped"]
+    np.testing.assert_allclose(turned.direction, -reversed_plain.direction)
+    with pytest.raises(ValueError, match="needs normals"):
+        signed.estimate(points, None, movable, flow, g)
+    with pytest.raises(ValueError, match="sign_from must be one of"):
+        VitacmanEstimator(sign_from="camera")

@@ -19,14 +19,20 @@ from vitacman.direction.samples import local_transform_samples
 from vitacman.geometry import direction_at_point, fit_vmf, frechet_mean_s2, normalize
 
 
+SIGN_FROM = (None, "mean_flow", "normals")  # VitacmanEstimator's sign variants
+
+
 class VitacmanEstimator(DirectionEstimator):
     """Flow -> local Kabsch fits -> directions d_i at the grasp point -> vMF -> d* (Fréchet mean).
 
     k: neighbourhood size of each local fit; max_samples: number of transform samples (None:
     one per movable point); min_flow: flows shorter than this (metres) count as no motion;
-    sign_from_mean_flow: a variant, not the paper's rule: d* is turned round when it points
-    against the part's mean flow (the mean of a rigid part's flow is its motion at the
-    centroid, so it is on the side every point of a front moves to).
+    sign_from: a variant, not the paper's rule (None: the paper's): d* is turned round when it
+    points against the part's mean flow (`mean_flow`: the mean of a rigid part's flow is its
+    motion at the centroid, so it is on the side every point of a front moves to) or against
+    its mean surface normal (`normals`: a front's points move out of its face, so a door,
+    drawer or lid opens on the side its normals face; the normals as the net sees them,
+    oriented towards the camera).
     info: kappa, n_points, n_samples, n_valid, samples (n_valid, 3) of the directions d_i,
     flipped (whether the variant turned d* round).
     """
@@ -42,7 +48,7 @@ class VitacmanEstimator(DirectionEstimator):
         kappa_estimator: str = "stein",
         mean_estimator: str = "frechet",
         min_flow: float = 1e-9,
-        sign_from_mean_flow: bool = False,
+        sign_from: str | None = None,
     ) -> None:
         if k < 3:
             raise ValueError(f"{self.name}: k must be >= 3 for a rigid fit, got {k}")
@@ -50,8 +56,11 @@ class VitacmanEstimator(DirectionEstimator):
             raise ValueError(f"{self.name}: max_samples must be >= 1 or None, got {max_samples}")
         self.k, self.max_samples, self.seed = k, max_samples, seed
         self.kappa_estimator, self.mean_estimator = kappa_estimator, mean_estimator
+        if sign_from not in SIGN_FROM:
+            raise ValueError(f"{self.name}: sign_from must be one of {SIGN_FROM}, got "
+                             f"{sign_from!r}")
         self.min_flow = min_flow
-        self.sign_from_mean_flow = sign_from_mean_flow
+        self.sign_from = sign_from
 
     def estimate(self, points, normals, movable_mask, flow, grasp_point) -> DirectionEstimate:
         return self.estimate_many(points, normals, movable_mask, flow, [grasp_point])[0]
@@ -63,7 +72,7 @@ class VitacmanEstimator(DirectionEstimator):
         K >= k, nearest first, when a caller shares one search among estimators."""
         grasps = [grasp_vector(g) for g in grasp_points]
         region = movable_region(points, normals, movable_mask, flow, grasps[0],
-                                need_normals=False, need_flow=True)
+                                need_normals=self.sign_from == "normals", need_flow=True)
         n = len(region.points)
         if n < 3:
             return [invalid(f"the movable part has {n} point(s); a rigid fit needs >= 3",
@@ -73,12 +82,18 @@ class VitacmanEstimator(DirectionEstimator):
                             n_points=n)] * len(grasps)
         samples = local_transform_samples(region.points, region.flow, self.k, self.max_samples,
                                           np.random.default_rng(self.seed), neighbours)
-        mean_flow = region.flow.mean(0)
-        return [self._at(samples, g, n, mean_flow) for g in grasps]
+        side = None  # the side d* must lie on (sign_from), as a vector
+        if self.sign_from == "mean_flow":
+            side = region.flow.mean(0)
+        elif self.sign_from == "normals":
+            unit, ok = normalize(region.normals)
+            side = unit[ok].sum(0)
+        return [self._at(samples, g, n, side) for g in grasps]
 
-    def _at(self, samples, grasp_point: np.ndarray, n: int, mean_flow: np.ndarray
+    def _at(self, samples, grasp_point: np.ndarray, n: int, side: np.ndarray | None
             ) -> DirectionEstimate:
-        """The estimate at one grasp point (3,) from the part's transform samples."""
+        """The estimate at one grasp point (3,) from the part's transform samples; turned
+        round when it points against `side` (3,) (None: never)."""
         dirs, moves = direction_at_point(samples.R, samples.t, grasp_point)
         ok = samples.valid & moves
         stats = {"n_points": n, "n_samples": len(ok), "n_valid": int(ok.sum())}
@@ -90,7 +105,7 @@ class VitacmanEstimator(DirectionEstimator):
         if not vmf.valid:
             return invalid("the direction samples have no unique mean (antipodal or balanced)",
                            **stats)
-        flipped = bool(self.sign_from_mean_flow and np.dot(vmf.mu, mean_flow) < 0)
+        flipped = bool(side is not None and np.dot(vmf.mu, side) < 0)
         return DirectionEstimate(
             -vmf.mu if flipped else vmf.mu,
             {"valid": True, "reason": "", "kappa": float(vmf.kappa), "samples": dirs[ok],

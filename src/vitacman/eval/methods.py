@@ -42,7 +42,8 @@ def no_flow(view: Mapping, k: int) -> None:
     return None
 
 # The paper's column order, a variant of Ours beside it, then the estimator's own upper bound.
-ORDER = ("flowbot3d", "normal_only", "no_normal", "vitacman", "vitacman_signed", "oracle")
+ORDER = ("flowbot3d", "normal_only", "no_normal", "vitacman", "vitacman_signed",
+         "vitacman_normal_signed", "oracle")
 
 
 def build_method(name: str, cfg: Mapping) -> Method:
