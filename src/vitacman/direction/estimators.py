@@ -18,7 +18,6 @@ from vitacman.direction.base import (
 from vitacman.direction.samples import local_transform_samples
 from vitacman.geometry import direction_at_point, fit_vmf, frechet_mean_s2, normalize
 
-
 SIGN_FROM = (None, "mean_flow", "normals")  # VitacmanEstimator's sign variants
 
 
