@@ -387,7 +387,8 @@ def test_detector_real_renders_trains_and_scores_the_detector_before_any_flow_st
     assert "assets.source=partnet_mobility" in by["assets"].overrides
     train = by["train_detector"].overrides
     own, procedural = tmp_path / "detector_dataset", tmp_path / "detector_procedural_dataset"
-    assert "experiment=detector_cpu" in train and "trainer.max_epochs=24" in train
+    assert "experiment=detector_cpu" in train and "trainer.max_epochs=14" in train
+    assert "trainer.max_time=00:01:58:00" in train
     if data == "procedural":
         assert f"datamodule.dataset={procedural}" in train
     else:
