@@ -171,7 +171,7 @@ class DepthAnythingV2Refiner(RelativeDepthRefiner):
         from vitacman.capture.depth_anything import DepthAnythingV2, Layout
 
         self.checkpoint = Path(checkpoint)
-        self.layout = layout or Layout.of("vitl", 256, (256, 512, 1024, 1024))
+        self.layout = layout or Layout.of("vitl")
         if not self.checkpoint.is_file():
             raise FileNotFoundError(f"{self.checkpoint}: Depth Anything V2 checkpoint not found "
                                     "(the released .pth, e.g. depth_anything_v2_vitl.pth)")

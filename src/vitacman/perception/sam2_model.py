@@ -26,8 +26,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-IMAGENET_MEAN = (0.485, 0.456, 0.406)
-IMAGENET_STD = (0.229, 0.224, 0.225)
+from vitacman.models.detector.official import to_network_input
+
 RESOLUTION = 1024
 
 # prefixes of the video memory: read from the file and set aside
@@ -181,12 +181,9 @@ class Sam2BoxPredictor:
         self.device = device
 
     def tensor(self, rgb: np.ndarray) -> torch.Tensor:
-        """(1, 3, 1024, 1024) float32: the network's input of an image."""
-        image = torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1)[None].float() / 255
-        image = F.interpolate(image, (RESOLUTION, RESOLUTION), mode="bilinear",
-                              align_corners=False, antialias=True)
-        mean = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
-        return (image - mean) / torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
+        """(1, 3, 1024, 1024) float32: the network's input of an image (the same square resize
+        and normalisation as the authors' detector)."""
+        return to_network_input(rgb, RESOLUTION)
 
     @torch.no_grad()
     def __call__(self, rgb: np.ndarray, boxes_xyxy: np.ndarray) -> np.ndarray:
