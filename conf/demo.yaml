@@ -54,6 +54,9 @@ demo:
       vitacman: direction_estimator            # take the winners (eval.hparams_from)
       no_normal: direction_estimator_no_normal
     overrides: []
+  direction_val:               # the direction table on the val split with the chosen settings
+    enabled: false             # (true: a stage; decide a lever on it with
+    overrides: []              # demo.until=direction_val before the held-out split is scored)
   direction:                   # vitacman-eval eval=direction
     overrides: [eval.diagnose_flow=true]
     shards: 1                  # > 1: that many processes side by side, each a contiguous block

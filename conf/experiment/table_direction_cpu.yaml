@@ -35,8 +35,19 @@ demo:
   # split's 800 views at 16384 points would take hours of network passes and local fits
   select:
     overrides: [eval.max_points=4096, eval.progress=false]
+  # Ours' two sign variants beside it on val and on the held-out table, never in its place
+  # (the same net, flow and k; docs/results/direction_cpu.md, issue #49): d* turned round
+  # against the mean predicted flow (vitacman_signed) or the mean surface normal
+  # (vitacman_normal_signed); demo.until=direction_val decides a lever on val
+  direction_val:
+    enabled: true
+    overrides: [eval.diagnose_flow=true, eval.max_points=4096, eval.progress=false,
+                "+method@eval.methods.vitacman_signed=vitacman_signed",
+                "+method@eval.methods.vitacman_normal_signed=vitacman_normal_signed"]
   direction:
-    overrides: [eval.diagnose_flow=true, eval.max_points=4096]
+    overrides: [eval.diagnose_flow=true, eval.max_points=4096,
+                "+method@eval.methods.vitacman_signed=vitacman_signed",
+                "+method@eval.methods.vitacman_normal_signed=vitacman_normal_signed"]
     shards: 2                  # its two halves side by side, merged into one table
   partnet:
     overrides: [eval.diagnose_flow=true, eval.max_points=4096]

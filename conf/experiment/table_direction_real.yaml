@@ -27,6 +27,8 @@ demo:
   dataset:
     overrides: [dataset=small, dataset.views_per_object=20,
                 "dataset.split_cameras={train: {views_per_object: 30}}"]
+  direction_val:
+    enabled: false             # the protocol of docs/results/direction_real.md has no such stage
   direction:
     overrides: [eval.diagnose_flow=true, eval.max_points=4096,
                 "eval.categories=[dishwasher,door,oven,table]"]

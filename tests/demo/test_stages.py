@@ -94,8 +94,9 @@ def test_rollouts_cpu_shards_its_rollouts_and_adds_the_gravity_off_and_partnet_s
 
     stages = demo_stages(OmegaConf.to_container(cfg.demo, resolve=True), 0)
     names = [s.name for s in stages]
-    assert names[:8] == ["assets", "dataset", "train_flownet", "train_flownet_no_normal",
-                         "train_flowbot3d", "select_vitacman", "select_no_normal", "direction"]
+    assert names[:9] == ["assets", "dataset", "train_flownet", "train_flownet_no_normal",
+                         "train_flowbot3d", "select_vitacman", "select_no_normal",
+                         "direction_val", "direction"]
     assert rollout_stage_names(stages) == ["rollouts_cpu", "rollouts_cpu_no_gravity",
                                            "rollouts_cpu_linear_spring",
                                            "partnet_rollouts_cpu"]
@@ -232,6 +233,7 @@ def test_table_direction_real_indexes_real_objects_and_scores_extra_categories_a
     for name in ("direction", "direction_extra"):  # the same nets and val-chosen settings
         assert any(o.startswith("eval.hparams_from=") for o in chain[name])
     assert not any(name.startswith("rollout") for name in chain)
+    assert "direction_val" not in chain  # its protocol has no val table
 
 
 def test_the_procedural_chain_has_no_extra_stage_and_a_bad_source_is_a_clear_error(tmp_path):
@@ -432,3 +434,28 @@ def test_rollouts_real_rolls_out_the_fronts_end_to_end_with_the_chains_detector(
     with pytest.raises(ValueError, match="needs the chain's detector"):
         _stages(tmp_path, "experiment=table_direction_real", "demo.rollout.enabled=true",
                 "demo.rollout.end_to_end=true")
+
+
+def test_the_cpu_recipe_scores_ours_sign_variants_on_val_before_the_held_out_split(tmp_path):
+    """experiment=table_direction_cpu: a direction_val stage (val split, the studies' settings,
+    Ours' two sign variants) before the held-out stage, which scores the same variants;
+    demo.until=direction_val stops there."""
+    from omegaconf import OmegaConf
+
+    from vitacman.config import compose
+    from vitacman.demo.pipeline import demo_stages
+
+    chain = chain_overrides(tmp_path, "eval", "experiment=table_direction_cpu")
+    names = list(chain)
+    assert names.index("select_no_normal") < names.index("direction_val") < names.index(
+        "direction")
+    assert "eval.split=val" in chain["direction_val"]
+    for name in ("direction_val", "direction"):
+        assert any(o.startswith("eval.hparams_from=") for o in chain[name])
+        for variant in ("vitacman_signed", "vitacman_normal_signed"):
+            assert f"+method@eval.methods.{variant}={variant}" in chain[name]
+    cfg = compose("demo", ["experiment=table_direction_cpu", "demo.until=direction_val",
+                           f"demo.root={tmp_path}"])
+    assert "direction_val" in [s.name for s in demo_stages(
+        OmegaConf.to_container(cfg.demo, resolve=True), 0)]
+    assert "direction_val" not in chain_overrides(tmp_path, "eval")  # off by default

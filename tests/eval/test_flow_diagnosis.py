@@ -98,8 +98,9 @@ def test_per_sample_rows_and_large_errors_say_whether_the_flow_was_wrong(tmp_pat
     assert large_error_summary(records, ["vitacman", "no_normal"]) == {
         "vitacman": {"large": 2, "in_flow": 1, "bimodal": 0}}  # no estimate statistics here
     rows = flow_per_sample_csv(per_sample_rows(records, ["vitacman"])).splitlines()
-    assert rows[0].startswith("sample_id,category,joint_type,view_angle_deg,method,error_deg,")
-    assert len(rows) == 5 and rows[2].split(",")[5] == "95.0000" and "nan" in rows[4]
+    assert rows[0].startswith("sample_id,category,joint_type,view_angle_deg,open_fraction,"
+                              "method,error_deg,")
+    assert len(rows) == 5 and rows[2].split(",")[6] == "95.0000" and "nan" in rows[4]
     paths = write_flow_diagnosis(tmp_path, records, ["vitacman"])
     summary = paths["flow_diagnosis"].read_text()
     assert "- vitacman: 2 estimates more than 60 deg off; on 1 of them" in summary
@@ -123,3 +124,45 @@ def test_estimate_statistics_tell_a_clean_flip_from_samples_split_both_ways():
                 "errors": {("centroid", "vitacman"): 170.0}} for i in (flipped, split)]
     assert large_error_summary(records, ["vitacman"]) == {
         "vitacman": {"large": 2, "in_flow": 2, "bimodal": 1}}
+
+
+def test_the_fitted_axis_lands_on_the_hinge_or_on_the_opposite_edge():
+    """The door hinged on the y axis: its own flow puts the fit's axis on the hinge; the flow
+    of a door hinged on its far edge (x = 0.62) on the opposite side; a tilted axis reads its
+    tilt; a slider (no joint given) and a translation have no axis."""
+    points, truth = door()
+    hinge = (np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.3, 0.0]))
+    # the flow is omega x r, a rotation to first order: the rigid fit of 0.01 rad is off by
+    # second-order terms, ~1e-4 rad (a cosine ~1e-5 short of 1)
+    same = flow_stats(points, truth, truth, points.mean(0), joint=hinge)
+    assert same["axis_angle_deg"] == pytest.approx(0.0, abs=1e-2)
+    assert same["axis_side"] == pytest.approx(1.0, abs=1e-4)
+    far_edge = np.cross([0.0, -0.01, 0.0], points - [0.62, 0.0, 0.0])
+    opposite = flow_stats(points, far_edge, truth, points.mean(0), joint=hinge)
+    assert opposite["axis_side"] == pytest.approx(-1.0, abs=1e-4)
+    tilted = np.cross(0.01 * axis_angle_to_matrix(np.array([0.0, 0.0, 1.0]), np.radians(20.0))
+                      @ [0.0, 1.0, 0.0], points)
+    assert flow_stats(points, tilted, truth, points.mean(0), joint=hinge)[
+        "axis_angle_deg"] == pytest.approx(20.0, abs=1e-2)
+    assert np.isnan(same["normal_agreement"])  # no normals given
+    shifted = flow_stats(points, np.tile([0.0, 0.0, -0.003], (len(points), 1)), truth,
+                         points.mean(0), joint=hinge)
+    assert np.isnan(shifted["axis_side"]) and np.isnan(shifted["axis_angle_deg"])
+
+
+def test_the_normal_agreement_reads_which_face_is_seen():
+    """The door opens along -z: its outer face (normal -z) agrees, its inner face disagrees."""
+    points, truth = door()
+    outer = np.tile([0.0, 0.0, -1.0], (len(points), 1))
+    assert flow_stats(points, truth, truth, points.mean(0), outer)[
+        "normal_agreement"] == pytest.approx(1.0)
+    assert flow_stats(points, truth, truth, points.mean(0), -outer)[
+        "normal_agreement"] == pytest.approx(-1.0)
+
+
+def test_the_open_fraction_counts_from_the_closed_limit():
+    from vitacman.eval.flow_diagnosis import open_fraction
+
+    assert open_fraction(0.5, np.array([0.0, 2.0])) == pytest.approx(0.25)
+    assert open_fraction(-0.5, np.array([-2.0, 0.0])) == pytest.approx(0.25)  # closed at 0
+    assert np.isnan(open_fraction(0.0, np.array([0.0, 0.0])))

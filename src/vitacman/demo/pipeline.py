@@ -15,6 +15,9 @@ Stages (folders under `demo.root`, each a cached `Stage`):
                          (their own training seeds), whose flows each method averages
   select_<method>        the method's estimator settings chosen on the val split (an Optuna
                          study, conf/hparams_search/); applied to the stages below
+  direction_val          where `demo.direction_val.enabled`: the direction table on the val
+                         split with those settings, to decide a lever (a method variant, say)
+                         on val before the held-out split is scored: `demo.until=direction_val`
   direction              the direction table on the held-out categories: five methods,
                          paired one-sided tests, violin plot
   direction_extra        where `demo.direction_extra.categories` is set: the same on those
@@ -118,6 +121,15 @@ def demo_stages(demo: Mapping, seed: int) -> list[Stage]:
         studies.append(name)
     winners = ",".join(str(root / name / "optimization_results.yaml") for name in studies)
     chosen = [f"eval.hparams_from=[{winners}]"] if studies else []
+    on_val = demo.get("direction_val") or {}
+    if on_val.get("enabled"):
+        stages.append(Stage(
+            "direction_val", "eval",
+            (f"seed={seed}", "eval=direction", "eval.split=val",
+             f"eval.dataset={dataset / 'manifest.json'}", *method_overrides, *chosen,
+             *_listed(on_val.get("overrides"))),
+            ("results.json", "table.md", "violin.png"), after=("dataset", *trained, *studies),
+            title="Direction estimation on the val split (the training categories)"))
     shards = int(demo["direction"].get("shards") or 1)  # the held-out table's shards
     stages.append(Stage(
         "direction", "eval",

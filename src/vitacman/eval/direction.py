@@ -36,6 +36,7 @@ from vitacman.eval.flow_diagnosis import (
     flow_stats,
     group_table,
     large_error_summary,
+    open_fraction,
     per_sample_rows,
 )
 from vitacman.eval.methods import Method, build_methods
@@ -50,7 +51,7 @@ GRASPS = ("centroid", "handle")
 JOINT_NAMES = {0: "revolute", 1: "prismatic"}
 FIELDS = ["points", "normals", "movable", "holdable", "flows", "movable_image",
           "holdable_image", "joint_type", "joint_axis", "joint_origin", "open_sign",
-          "part_semantic"]
+          "part_semantic", "qpos", "joint_limits"]
 #: view-angle bins (deg) of the error-against-view-angle plot and table
 VIEW_ANGLE_BINS = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 180.0)
 #: the sets of the view-angle plot: the fronts, whatever their view angle or handle
@@ -179,6 +180,8 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
                   "points_crc": points_crc(view["points"][movable]),
                   "handle_pixels": handles.get(k, 0), "view_angle_deg": angle,
                   "set": protocol.reason(semantic, n_points, k in handles, angle) or MAIN,
+                  "open_fraction": (open_fraction(view["qpos"][k - 1], view["joint_limits"][k - 1])
+                                    if "qpos" in view else float("nan")),
                   "errors": {}, "failures": {}, "flow": {}}
         if only_main and record["set"] != MAIN:
             records.append(record)
@@ -193,9 +196,11 @@ def run_methods(dataset: ViewDataset, methods: list[Method], protocol: Protocol 
             seconds[method.name]["flow"] += time.perf_counter() - start
             if (diagnose_flow and method.flow_source == "network"
                     and not isinstance(flows[method.name], ValueError)):
+                joint = ((view["joint_axis"][k - 1], view["joint_origin"][k - 1])
+                         if record["joint_type"] == "revolute" else None)
                 record["flow"][method.name] = flow_stats(
                     view["points"][movable], flows[method.name][movable],
-                    view["flows"][k - 1][movable], centroid)
+                    view["flows"][k - 1][movable], centroid, view["normals"][movable], joint)
         targets = {}  # grasp -> (grasp point, the true direction there)
         for grasp in GRASPS:
             g = grasp_point(view, k, grasp)

@@ -17,6 +17,16 @@ Per (sample, network method), over the part's points whose true flow is not zero
                    line from the grasp point to the camera; the frame is the camera's (camera
                    at the origin); nan when the camera lies along the true flow. A net that
                    falls back on "the part comes towards the viewer" tilts positive.
+  normal_agreement cosine of the part's mean surface normal (the net's normal input) with the
+                   mean true flow: +1 when the visible face looks the way the part opens (a
+                   closed front), negative when it looks against it (e.g. the inner face of a
+                   lowered flap door); nan without normals
+  axis_angle_deg   (revolute) angle between the rotation axis of the whole-part rigid fit of
+                   the predicted flow and the true joint axis, as lines (0-90)
+  axis_side        (revolute) where that axis lands: the cosine, across the true axis, between
+                   the directions from the part's centroid to the true axis and to the fitted
+                   one: +1 the hinge on the right edge, -1 on the opposite edge (a top hinge
+                   read as a bottom one); nan for a slider or a fit with no rotation
 
 And of the estimate at the centroid (`estimate_stats`; Kabsch methods, nan for the others):
   kappa            the concentration of the vMF fitted to the per-fit directions d_i
@@ -26,7 +36,8 @@ And of the estimate at the centroid (`estimate_stats`; Kabsch methods, nan for t
                    reversed)
 
 Per-sample rows (`per_sample_rows`, the run's `flow_per_sample.csv`) put each sample's
-statistics beside its direction error; `large_error_summary` asks of the estimates more than
+statistics beside its direction error and its joint state (`open_fraction`: how far the part
+is open, 0 closed, 1 at its far limit); `large_error_summary` asks of the estimates more than
 `LARGE_ERROR_DEG` off whether the net's mean flow was already more than `FLOW_WRONG_DEG` off
 (the error is in the flow) or not (the estimator made it).
 The mask is not diagnosed: the benchmark feeds the nets the ground-truth part mask and their
@@ -44,7 +55,7 @@ import numpy as np
 from vitacman.geometry import kabsch_flow
 
 STATS = ("angle_deg", "mean_angle_deg", "magnitude_ratio", "profile_corr", "nonrigid",
-         "lever_m", "camera_tilt_deg")
+         "lever_m", "camera_tilt_deg", "normal_agreement", "axis_angle_deg", "axis_side")
 ESTIMATE_STATS = ("kappa", "opposite_share")
 BIMODAL_SHARE = (0.2, 0.8)  # opposite_share in this range: the samples point both ways
 LARGE_ERROR_DEG = 60.0   # a direction estimate this far off is a failure for the controller
@@ -69,10 +80,46 @@ def camera_tilt_deg(predicted_mean: np.ndarray, true_mean: np.ndarray,
     return float(np.degrees(np.arctan2(predicted_mean @ across, predicted_mean @ t)))
 
 
+def fitted_axis(R: np.ndarray, shift: np.ndarray, min_angle: float = 1e-6
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The screw axis of the rigid motion p -> R p + shift: (unit direction (3,), its point
+    nearest the origin (3,)); None when R turns by less than min_angle rad."""
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
+    if np.linalg.norm(w) < np.sin(min_angle):
+        return None
+    a = w / np.linalg.norm(w)
+    point = np.linalg.lstsq(np.eye(3) - R, shift - (shift @ a) * a, rcond=None)[0]
+    return a, point - (point @ a) * a
+
+
+def axis_stats(points: np.ndarray, R: np.ndarray, shift: np.ndarray, axis: np.ndarray,
+               origin: np.ndarray) -> dict[str, float]:
+    """axis_angle_deg and axis_side (module docstring) of the fit (R, shift) of points (N, 3)
+    against the true joint axis (3,) through origin (3,); nan when the fit does not turn."""
+    fit = fitted_axis(R, shift)
+    if fit is None:
+        return {"axis_angle_deg": float("nan"), "axis_side": float("nan")}
+    a, point = fit
+    t = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+    centre = points.mean(0)
+
+    def across(line_point, direction):  # centroid -> the line's nearest point, across t
+        v = line_point + ((centre - line_point) @ direction) * direction - centre
+        return v - (v @ t) * t
+
+    to_true, to_fit = across(np.asarray(origin, np.float64), t), across(point, a)
+    norms = np.linalg.norm(to_true) * np.linalg.norm(to_fit)
+    return {"axis_angle_deg": float(np.degrees(np.arccos(min(1.0, abs(float(a @ t)))))),
+            "axis_side": float(to_true @ to_fit / norms) if norms > 1e-12 else float("nan")}
+
+
 def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
-               grasp: np.ndarray, min_flow: float = 1e-9) -> dict[str, float]:
-    """The statistics above for one part: points, predicted, truth (N, 3), grasp (3,), in the
-    camera frame. All nan when no point moves in the truth."""
+               grasp: np.ndarray, normals: np.ndarray | None = None,
+               joint: tuple[np.ndarray, np.ndarray] | None = None,
+               min_flow: float = 1e-9) -> dict[str, float]:
+    """The statistics above for one part: points, predicted, truth, normals (N, 3), grasp (3,)
+    and, for a revolute part, joint = (axis (3,), origin (3,)), all in the camera frame. All
+    nan when no point moves in the truth."""
     p, f, t, g = (np.asarray(a, np.float64) for a in (points, predicted, truth, grasp))
     t_norm, f_norm = np.linalg.norm(t, axis=1), np.linalg.norm(f, axis=1)
     moving = t_norm > min_flow
@@ -86,6 +133,13 @@ def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
     corr = (float(np.corrcoef(f_norm, t_norm)[0, 1])
             if f_norm.std() > 0 and t_norm.std() > 0 else float("nan"))
     f_mean, t_mean = f.mean(0), t.mean(0)
+    agreement = float("nan")
+    if normals is not None:
+        n_mean = np.asarray(normals, np.float64)[moving].mean(0)
+        if np.linalg.norm(n_mean) > 0:
+            agreement = float(n_mean @ t_mean / (np.linalg.norm(n_mean) * np.linalg.norm(t_mean)))
+    axes = (axis_stats(p, R, shift, *joint) if joint is not None
+            else {"axis_angle_deg": float("nan"), "axis_side": float("nan")})
     return {
         "angle_deg": float(np.median(_angles_deg(f, t))),
         "mean_angle_deg": float(_angles_deg(f_mean, t_mean)),
@@ -95,7 +149,19 @@ def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
         if rms_flow > 0 else float("nan"),
         "lever_m": float(np.sqrt(((p - g) ** 2).sum(1).mean())),
         "camera_tilt_deg": camera_tilt_deg(f_mean, t_mean, g),
+        "normal_agreement": agreement,
+        **axes,
     }
+
+
+def open_fraction(qpos: float, limits: np.ndarray) -> float:
+    """How far a joint at qpos is open within limits (2,): 0 at the closed limit (the one
+    nearer 0, `closed_state`'s), 1 at the other; nan for an empty range."""
+    lower, upper = (float(v) for v in limits)
+    if upper <= lower:
+        return float("nan")
+    closed = lower if abs(lower) <= abs(upper) else upper
+    return abs(float(qpos) - closed) / (upper - lower)
 
 
 def estimate_stats(info: Mapping, truth: np.ndarray) -> dict[str, float]:
@@ -132,13 +198,15 @@ def group_table(records: Iterable[Mapping], methods: list[str], key: str) -> lis
 
 def per_sample_rows(records: Iterable[Mapping], methods: list[str]) -> list[dict]:
     """One row per diagnosed (sample, method): sample_id, category, joint_type, view angle,
-    method, the centroid direction error (nan when it failed) and the statistics."""
+    joint state (open_fraction; nan where the record has none), method, the centroid direction
+    error (nan when it failed) and the statistics."""
     rows = []
     for r in records:
         for name in methods:
             if name in r.get("flow", {}):
                 rows.append({"sample_id": r["sample_id"], "category": r["category"],
                              "joint_type": r["joint_type"], "view_angle_deg": r["view_angle_deg"],
+                             "open_fraction": r.get("open_fraction", float("nan")),
                              "method": name,
                              "error_deg": r["errors"].get(("centroid", name), float("nan")),
                              **r["flow"][name]})
@@ -147,7 +215,8 @@ def per_sample_rows(records: Iterable[Mapping], methods: list[str]) -> list[dict
 
 def flow_per_sample_csv(rows: Iterable[Mapping]) -> str:
     """Rows of `per_sample_rows` as CSV (floats to 4 decimals)."""
-    columns = ["sample_id", "category", "joint_type", "view_angle_deg", "method", "error_deg",
+    columns = ["sample_id", "category", "joint_type", "view_angle_deg", "open_fraction",
+               "method", "error_deg",
                *STATS, *ESTIMATE_STATS]
     buf = io.StringIO()
     writer = csv.writer(buf)
@@ -181,7 +250,8 @@ def diagnosis_markdown(records: list[Mapping], methods: list[str]) -> str:
     titles = {"angle_deg": "flow angle", "mean_angle_deg": "mean-flow angle",
               "magnitude_ratio": "|pred|/|true|", "profile_corr": "profile corr.",
               "nonrigid": "non-rigidity", "lever_m": "lever (m)",
-              "camera_tilt_deg": "tilt to camera"}
+              "camera_tilt_deg": "tilt to camera", "normal_agreement": "normal vs flow",
+              "axis_angle_deg": "axis angle", "axis_side": "axis side"}
     lines = ["Learned flow against the true flow on the same points (main table; medians over "
              "samples; angles in deg; the method's mean direction error beside them):", ""]
     for key in ("category", "joint_type"):
