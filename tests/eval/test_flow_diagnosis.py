@@ -166,3 +166,29 @@ def test_the_open_fraction_counts_from_the_closed_limit():
     assert open_fraction(0.5, np.array([0.0, 2.0])) == pytest.approx(0.25)
     assert open_fraction(-0.5, np.array([-2.0, 0.0])) == pytest.approx(0.25)  # closed at 0
     assert np.isnan(open_fraction(0.0, np.array([0.0, 0.0])))
+
+
+def test_the_flip_table_puts_each_flip_in_its_cell_of_view_angle_and_joint_state():
+    """Three samples at 70 deg and 0.4 open (two flipped, short and reversed), one at 30 deg
+    closed (flipped), one clean: two cells, each with its counts and medians; no flip, no
+    table."""
+    from vitacman.eval.flow_diagnosis import flip_markdown, flip_table
+
+    def record(view, opened, error, ratio, opposite):
+        stats = {"magnitude_ratio": ratio, "normal_agreement": 0.9, "opposite_share": opposite}
+        return {"view_angle_deg": view, "open_fraction": opened, "flow": {"vitacman": stats},
+                "errors": {("centroid", "vitacman"): error}}
+
+    records = [record(70.0, 0.4, 150.0, 0.3, 1.0), record(72.0, 0.45, 120.0, 0.5, 0.8),
+               record(71.0, 0.35, 8.0, 0.8, 0.0), record(30.0, 0.0, 100.0, 0.6, 0.7),
+               record(30.0, 0.0, 5.0, 0.9, 0.0)]
+    rows = flip_table(records, ["vitacman"])
+    assert [(r["view_deg"], r["open"], r["n"], r["flips"]) for r in rows] == [
+        ((0.0, 45.0), (0.0, 0.15), 2, 1), ((60.0, 75.0), (0.3, 1.0), 3, 2)]
+    far = rows[1]
+    assert far["magnitude_ratio_flips"] == pytest.approx(0.4)
+    assert far["magnitude_ratio_others"] == pytest.approx(0.8)
+    assert far["opposite_share_flips"] == pytest.approx(0.9)
+    assert "| vitacman | 60-75 | 0.30-1.00 | 3 | 2 | 0.40 (0.80) |" in "\n".join(
+        flip_markdown(records, ["vitacman"]))
+    assert flip_markdown(records[2:3], ["vitacman"]) == []

@@ -59,6 +59,9 @@ STATS = ("angle_deg", "mean_angle_deg", "magnitude_ratio", "profile_corr", "nonr
 ESTIMATE_STATS = ("kappa", "opposite_share")
 BIMODAL_SHARE = (0.2, 0.8)  # opposite_share in this range: the samples point both ways
 LARGE_ERROR_DEG = 60.0   # a direction estimate this far off is a failure for the controller
+FLIP_DEG = 90.0          # an estimate this far off points against the truth: a flip
+FLIP_VIEW_BINS = (0.0, 45.0, 60.0, 75.0, 180.0)   # view angle at the centroid (deg)
+FLIP_OPEN_BINS = (0.0, 0.15, 0.3, 1.0001)         # open_fraction
 FLOW_WRONG_DEG = 30.0    # a mean flow this far off the true one already points elsewhere
 
 
@@ -245,6 +248,54 @@ def large_error_summary(records: Iterable[Mapping], methods: list[str]) -> dict[
     return out
 
 
+def flip_table(records: Iterable[Mapping], methods: list[str]) -> list[dict]:
+    """Where the flips (estimates more than FLIP_DEG off, centroid grasp) are: per method and
+    (view-angle bin, open-fraction bin) cell holding any of them, the cell's samples and flips,
+    and the medians over those flips of the net's magnitude ratio, normal agreement and
+    opposite share beside the same medians over the cell's other samples."""
+    records = [r for r in records if r.get("flow")]
+    rows = []
+    for name in methods:
+        scored = [r for r in records if ("centroid", name) in r["errors"] and name in r["flow"]]
+        for v_lo, v_hi in zip(FLIP_VIEW_BINS[:-1], FLIP_VIEW_BINS[1:], strict=True):
+            for o_lo, o_hi in zip(FLIP_OPEN_BINS[:-1], FLIP_OPEN_BINS[1:], strict=True):
+                cell = [r for r in scored if v_lo <= r.get("view_angle_deg", float("nan")) < v_hi
+                        and o_lo <= r.get("open_fraction", float("nan")) < o_hi]
+                flips = [r for r in cell if r["errors"][("centroid", name)] > FLIP_DEG]
+                if not flips:
+                    continue
+                others = [r for r in cell if r not in flips]
+                row = {"method": name, "view_deg": (v_lo, v_hi), "open": (o_lo, min(o_hi, 1.0)),
+                       "n": len(cell), "flips": len(flips)}
+                for stat in ("magnitude_ratio", "normal_agreement", "opposite_share"):
+                    for label, group in (("flips", flips), ("others", others)):
+                        values = np.array([r["flow"][name].get(stat, float("nan"))
+                                           for r in group], np.float64)
+                        row[f"{stat}_{label}"] = (float(np.nanmedian(values))
+                                                  if np.isfinite(values).any() else float("nan"))
+                rows.append(row)
+    return rows
+
+
+def flip_markdown(records: Iterable[Mapping], methods: list[str]) -> list[str]:
+    """`flip_table` as markdown lines (none where no method flips)."""
+    rows = flip_table(records, methods)
+    if not rows:
+        return []
+    lines = [f"Where the flips are (estimates more than {FLIP_DEG:.0f} deg off, centroid grasp): "
+             "each cell of view angle and joint state holding one, with medians over its flips "
+             "(and over its other samples):", "",
+             r"| method | view angle (deg) | open fraction | n | flips | \|pred\|/\|true\| | "
+             "normal vs flow | opposite share |", "|---|---|---|---:|---:|---|---|---|"]
+    for r in rows:
+        cells = " | ".join(f"{r[f'{s}_flips']:.2f} ({r[f'{s}_others']:.2f})"
+                           for s in ("magnitude_ratio", "normal_agreement", "opposite_share"))
+        lines.append(f"| {r['method']} | {r['view_deg'][0]:.0f}-{r['view_deg'][1]:.0f} | "
+                     f"{r['open'][0]:.2f}-{r['open'][1]:.2f} | {r['n']} | {r['flips']} | "
+                     f"{cells} |")
+    return [*lines, ""]
+
+
 def diagnosis_markdown(records: list[Mapping], methods: list[str]) -> str:
     """The diagnosis tables (main-table samples): by category and by joint type."""
     titles = {"angle_deg": "flow angle", "mean_angle_deg": "mean-flow angle",
@@ -271,4 +322,5 @@ def diagnosis_markdown(records: list[Mapping], methods: list[str]) -> str:
                      f"than {FLOW_WRONG_DEG:.0f} deg off the true one (the error is in the flow); "
                      f"on {counts['bimodal']} its direction samples pointed both ways "
                      f"({BIMODAL_SHARE[0]:.0%}-{BIMODAL_SHARE[1]:.0%} against the truth).")
-    return "\n".join(lines) + "\n"
+    flips = flip_markdown(records, methods)
+    return "\n".join([*lines, *([""] + flips if flips else [])]) + "\n"
