@@ -215,8 +215,9 @@ def _table_html(rows: list[list[str]]) -> str:
                        for c, st in zip(row, styles, strict=False))
 
     body = [r for r, rule in zip(rows[1:], is_rule[1:], strict=True) if not rule]
-    return ("<table><tr>" + cells(rows[0], "th") + "</tr>"
-            + "".join("<tr>" + cells(r, "td") + "</tr>" for r in body) + "</table>")
+    # a table wider than the page scrolls in its own box; the page keeps the window's width
+    return ('<div class="wide"><table><tr>' + cells(rows[0], "th") + "</tr>"
+            + "".join("<tr>" + cells(r, "td") + "</tr>" for r in body) + "</table></div>")
 
 
 def markdown_to_html(markdown: str, root: Path) -> str:
@@ -252,7 +253,8 @@ def markdown_to_html(markdown: str, root: Path) -> str:
         elif line.strip():
             out.append(f"<p>{_inline(line)}</p>")
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
-             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;"
+             ".wide{overflow-x:auto}table{border-collapse:collapse;margin:1em 0}"
+             "td,th{border:1px solid #bbb;"
              "padding:3px 8px;text-align:left;vertical-align:top}code{font-size:85%}"
              "td code{overflow-wrap:anywhere}pre{background:#f4f4f4;"
              "padding:1em;overflow:auto}")
