@@ -54,8 +54,9 @@ import numpy as np
 
 from vitacman.geometry import kabsch_flow
 
+AXIS_STATS = ("axis_angle_deg", "axis_side")  # `axis_stats`'s, of hinged parts
 STATS = ("angle_deg", "mean_angle_deg", "magnitude_ratio", "profile_corr", "nonrigid",
-         "lever_m", "camera_tilt_deg", "normal_agreement", "axis_angle_deg", "axis_side")
+         "lever_m", "camera_tilt_deg", "normal_agreement", *AXIS_STATS)
 ESTIMATE_STATS = ("kappa", "opposite_share")
 BIMODAL_SHARE = (0.2, 0.8)  # opposite_share in this range: the samples point both ways
 LARGE_ERROR_DEG = 60.0   # a direction estimate this far off is a failure for the controller
@@ -101,7 +102,7 @@ def axis_stats(points: np.ndarray, R: np.ndarray, shift: np.ndarray, axis: np.nd
     against the true joint axis (3,) through origin (3,); nan when the fit does not turn."""
     fit = fitted_axis(R, shift)
     if fit is None:
-        return {"axis_angle_deg": float("nan"), "axis_side": float("nan")}
+        return dict.fromkeys(AXIS_STATS, float("nan"))
     a, point = fit
     t = np.asarray(axis, np.float64) / np.linalg.norm(axis)
     centre = points.mean(0)
@@ -142,7 +143,7 @@ def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
         if np.linalg.norm(n_mean) > 0:
             agreement = float(n_mean @ t_mean / (np.linalg.norm(n_mean) * np.linalg.norm(t_mean)))
     axes = (axis_stats(p, R, shift, *joint) if joint is not None
-            else {"axis_angle_deg": float("nan"), "axis_side": float("nan")})
+            else dict.fromkeys(AXIS_STATS, float("nan")))
     return {
         "angle_deg": float(np.median(_angles_deg(f, t))),
         "mean_angle_deg": float(_angles_deg(f_mean, t_mean)),
