@@ -5,6 +5,7 @@ from scipy.spatial.transform import Rotation
 from vitacman.geometry import (
     apply_transform,
     axis_angle_to_matrix,
+    closed_limit,
     direction_at_point,
     invert_transform,
     joint_direction,
@@ -73,3 +74,10 @@ def test_direction_at_point_batched_and_invalid(rng):
 def test_unknown_joint_type():
     with pytest.raises(ValueError, match="joint type"):
         joint_transform("continuous", [0, 0, 1.0], [0, 0, 0], 0.1)
+
+
+def test_closed_limit_is_the_limit_nearer_zero_per_joint():
+    lower = np.array([0.0, -1.5, -0.4, -0.3])
+    upper = np.array([1.2, 0.0, 0.0, 0.5])
+    np.testing.assert_array_equal(closed_limit(lower, upper), [0.0, 0.0, 0.0, -0.3])
+    assert closed_limit(0.2, 0.9) == 0.2  # an open-only range closes at its near end

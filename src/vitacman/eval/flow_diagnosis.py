@@ -52,7 +52,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from vitacman.geometry import kabsch_flow
+from vitacman.geometry import closed_limit, kabsch_flow
 
 AXIS_STATS = ("axis_angle_deg", "axis_side")  # `axis_stats`'s, of hinged parts
 STATS = ("angle_deg", "mean_angle_deg", "magnitude_ratio", "profile_corr", "nonrigid",
@@ -160,11 +160,11 @@ def flow_stats(points: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
 
 def open_fraction(qpos: float, limits: np.ndarray) -> float:
     """How far a joint at qpos is open within limits (2,): 0 at the closed limit (the one
-    nearer 0, `closed_state`'s), 1 at the other; nan for an empty range."""
+    nearer 0, `closed_limit`), 1 at the other; nan for an empty range."""
     lower, upper = (float(v) for v in limits)
     if upper <= lower:
         return float("nan")
-    closed = lower if abs(lower) <= abs(upper) else upper
+    closed = float(closed_limit(lower, upper))
     return abs(float(qpos) - closed) / (upper - lower)
 
 

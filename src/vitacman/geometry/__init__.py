@@ -1,6 +1,11 @@
 """Pure geometry (numpy or torch in, same out): SE(3), Kabsch, the sphere, vMF, cameras."""
 
-from vitacman.geometry.articulation import JOINT_TYPES, joint_direction, joint_transform
+from vitacman.geometry.articulation import (
+    JOINT_TYPES,
+    closed_limit,
+    joint_direction,
+    joint_transform,
+)
 from vitacman.geometry.camera import (
     Intrinsics,
     normals_from_depth,
@@ -44,7 +49,8 @@ from vitacman.geometry.vmf import (
 
 __all__ = [
     "JOINT_TYPES", "FrechetMean", "Intrinsics", "KabschResult", "VonMisesFisher",
-    "apply_transform", "axis_angle_to_matrix", "direction_at_point", "exp_map", "fit_vmf",
+    "apply_transform", "axis_angle_to_matrix", "closed_limit", "direction_at_point", "exp_map",
+    "fit_vmf",
     "frechet_mean_s2", "geodesic_distance", "invert_transform", "joint_direction",
     "joint_transform", "kabsch", "kabsch_flow", "kabsch_flow_neighbourhoods",
     "kappa_from_resultant", "knn_indices", "log_map",

@@ -15,6 +15,12 @@ from vitacman.geometry.se3 import axis_angle_to_matrix, make_transform
 JOINT_TYPES = ("revolute", "prismatic")
 
 
+def closed_limit(lower, upper) -> np.ndarray:
+    """The closed joint position of each joint (broadcast shapes): the limit nearer 0."""
+    lower, upper = np.asarray(lower, np.float64), np.asarray(upper, np.float64)
+    return np.where(np.abs(lower) <= np.abs(upper), lower, upper)
+
+
 def _check_type(joint_type: str) -> None:
     if joint_type not in JOINT_TYPES:
         raise ValueError(f"joint type must be one of {JOINT_TYPES}, got {joint_type!r}")

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vitacman.assets import ObjectModel
+from vitacman.geometry import closed_limit
 
 
 @dataclass(frozen=True)
@@ -41,8 +42,8 @@ class CameraSampling:
 
 def closed_state(model: ObjectModel) -> np.ndarray:
     """(K,) the closed joint state: for each part the limit nearer 0."""
-    return np.array([p.lower if abs(p.lower) <= abs(p.upper) else p.upper
-                     for p in model.movable_parts], dtype=np.float64)
+    return closed_limit([p.lower for p in model.movable_parts],
+                        [p.upper for p in model.movable_parts])
 
 
 def sample_joint_state(model: ObjectModel, rng: np.random.Generator,
